@@ -1,0 +1,661 @@
+r"""The continuous SCE equation (eq:cont integ eq) and its solver.
+
+In discrete-frequency units (q -> n, Lg -> g, q_max -> n_max) the equation is
+
+    Γ(n) = g n⁴ + (3π/8) [ ∫₀ⁿ k⁵/Γ(k) dk + n⁴ ∫ₙ^{n_max} k/Γ(k) dk ].
+
+Method (exact reformulation, no discretisation of the integrals)
+---------------------------------------------------------------
+Write y = Γ/n³ and t = ln(n/n_max), γ = g n_max.  The two integrals become
+convolutions in t with the kernels e^{-3(t-s)} (s < t) and e^{(t-s)} (s > t),
+which are the Green's function of (d/dt + 3)(d/dt - 1).  Applying that operator
+turns eq:cont integ eq into the *autonomous* ODE
+
+    y'' + 2 y' - 3 y + (3π/2) / y = 0,                          (ODE)
+
+with y -> √(π/2) as t -> -∞ (the small-q analysis, A₀ = √(π/2)) and, at the cut-off,
+y'(0) + 3 y(0) = 4γ  (i.e. Γ'(n_max) = 4 g n_max³, the paper's derivative identity).
+The fixed point y* = √(π/2) has exponents λ± = -1 ± √7, so every solution is a time
+shift of ONE universal trajectory: the unstable manifold Y(τ) of y*, with an upper
+branch (γ > γ_c = 3√(2π)/8, Γ turning over to n⁴) and a lower branch (γ < γ_c).
+At γ = γ_c the fixed point itself is the solution, Γ = √(π/2) n³ exactly.
+
+The manifold is computed once (cached): a power series in z = ±e^{λτ} near y*, then
+Taylor-series steps in τ (order ~30, error-controlled), then, once Y is large, the
+asymptotic form Y = u + (3π/8)/u, u = c e^τ, whose neglected terms are O(u⁻⁴).
+A solve is a one-dimensional Newton root find for the shift; it costs microseconds
+and is equally accurate for every g and n_max (the scalings Γ(n) = n_max³ G(n/n_max; γ)
+for finite n_max, Γ(n) = g⁻³ G̃(g n) for n_max = ∞, are built in).
+
+Every solve re-evaluates the *integral* equation on a grid of nodes with composite
+Gauss–Legendre quadrature (independent of the ODE) and reports that residual; if it
+exceeds the tolerance a :class:`~sce.errors.ConvergenceError` is raised.
+
+The same algorithm runs in mpmath arithmetic (:func:`solve_continuous_mp`) for
+users who need more digits and as the independent reference of the tests.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ConvergenceError
+
+__all__ = [
+    "GAMMA_C",
+    "Y_STAR",
+    "ContinuousSolution",
+    "solve_continuous",
+    "solve_continuous_mp",
+    "MpContinuousSolution",
+]
+
+#: Γ/n³ at the fixed point, √(π/2) (the paper's A₀, and A_∞ at γ_c).
+Y_STAR = math.sqrt(math.pi / 2)
+#: The critical γ = g n_max = 3√(2π)/8 where Γ = √(π/2) n³ exactly.
+GAMMA_C = 3 * math.sqrt(2 * math.pi) / 8
+
+
+# --------------------------------------------------------------------------------------
+# arithmetic back-ends: the universal trajectory is built with either float or mpmath
+# --------------------------------------------------------------------------------------
+class _FloatOps:
+    name = "float64"
+    sqrt, exp, log, pi = staticmethod(math.sqrt), staticmethod(math.exp), staticmethod(math.log), math.pi
+
+    @staticmethod
+    def num(x):
+        return float(x)
+
+
+class _MpOps:
+    """mpmath arithmetic at a fixed working precision (set by the caller's mp.workdps)."""
+
+    def __init__(self, dps):
+        import mpmath
+
+        self.mp = mpmath
+        self.dps = dps
+        self.name = f"mpmath(dps={dps})"
+        self.sqrt, self.exp, self.log = mpmath.sqrt, mpmath.exp, mpmath.log
+
+    @property
+    def pi(self):
+        return +self.mp.pi
+
+    def num(self, x):
+        return self.mp.mpf(x)
+
+
+@dataclass(frozen=True)
+class _Segment:
+    tau0: object  # start of the Taylor step
+    h: object  # step length
+    coef: tuple  # Taylor coefficients of Y about tau0
+
+
+class _Branch:
+    """One branch (sign = +1 upper, -1 lower) of the unstable manifold of y* of (ODE).
+
+    Parametrised by τ with Y(τ) = P(sign·e^{λτ}) near the fixed point, P(z) = y* + z + a₂z² + …
+    """
+
+    def __init__(self, ops, sign, order, rtol, z_series=0.3):
+        self.ops, self.sign, self.order, self.rtol = ops, sign, order, rtol
+        o = ops
+        self.lam = o.sqrt(o.num(7)) - 1
+        self.ystar = o.sqrt(o.pi / 2)
+        self.c3 = 3 * o.pi / 2
+        # power series of the manifold: a0 a_k (φ(k) − 3) = −Σ_{j=1}^{k−1} a_{k−j} a_j φ(j),
+        # φ(j) = j²λ² + 2jλ − 3 (from y y'' + 2 y y' − 3y² + 3π/2 = 0 with d/dτ z^k = kλ z^k)
+        eps = float(rtol)
+        nser = int(math.ceil(math.log(eps) / math.log(z_series / 0.9))) + 4
+        lam = self.lam
+        phi = [j * j * lam * lam + 2 * j * lam - 3 for j in range(nser + 1)]
+        a = [self.ystar, o.num(1)]
+        for k in range(2, nser + 1):
+            s = sum(a[k - j] * a[j] * phi[j] for j in range(1, k))
+            a.append(-s / (self.ystar * (phi[k] - 3)))
+        self.series = a
+        self.z_a = o.num(z_series)  # |z| up to which the series is used
+        self.tau_a = o.log(self.z_a) / lam
+        self.segments = []
+        self._integrate()
+
+    # ---- series region --------------------------------------------------------------
+    def series_y(self, z):
+        """Y and dY/dτ at z = sign·e^{λτ} from the power series."""
+        y = dy = 0
+        a, lam = self.series, self.lam
+        for k in range(len(a) - 1, -1, -1):
+            y = y * z + a[k]
+            dy = dy * z + k * lam * a[k]
+        return y, dy
+
+    def series_h(self, z):
+        """h = Y' + 3Y and dh/dz in the series region."""
+        h = dh = 0
+        a, lam = self.series, self.lam
+        n = len(a) - 1
+        for k in range(n, -1, -1):
+            h = h * z + (k * lam + 3) * a[k]
+        for k in range(n, 0, -1):
+            dh = dh * z + k * (k * lam + 3) * a[k]
+        return h, dh
+
+    # ---- Taylor continuation --------------------------------------------------------
+    def _taylor(self, y0, y1):
+        """Taylor coefficients Y_k of Y about a point where Y = y0, Y' = y1."""
+        K = self.order
+        Y = [y0, y1] + [0] * (K - 1)
+        R = [0] * (K + 1)
+        for k in range(K - 1):
+            R[k] = ((1 if k == 0 else 0) - sum(R[i] * Y[k - i] for i in range(k))) / y0
+            Y[k + 2] = (-2 * (k + 1) * Y[k + 1] + 3 * Y[k] - self.c3 * R[k]) / ((k + 1) * (k + 2))
+        return Y
+
+    def _integrate(self):
+        o = self.ops
+        z = self.sign * self.z_a
+        y, dy = self.series_y(z)
+        tau = self.tau_a
+        K = self.order
+        rtol = self.rtol
+        max_steps = 400
+        for _ in range(max_steps):
+            Y = self._taylor(y, dy)
+            # step from the last two coefficients (Jorba & Zou): |Y_k| h^k <= rtol·|Y_0|
+            scale = abs(y)
+            rho = min(abs(rtol * scale / Y[K]) ** (1.0 / K) if Y[K] != 0 else float("inf"),
+                      abs(rtol * scale / Y[K - 1]) ** (1.0 / (K - 1)) if Y[K - 1] != 0 else float("inf"))
+            h = o.num(min(float(rho) * 0.7, 1.0))
+            self.segments.append(_Segment(tau, h, tuple(Y)))
+            y, dy = self._eval_poly(Y, h)
+            tau = tau + h
+            if self.sign > 0:
+                # asymptotic region: neglected relative terms ~ (3π/(8Y²))² ln Y
+                if (3 * o.pi / (8 * y * y)) ** 2 * (1 + abs(o.log(y))) < 1e-3 * rtol:
+                    break
+            else:
+                if dy + 3 * y < 0:  # h = 4γ passed 0: every γ >= 0 is covered
+                    break
+        else:  # pragma: no cover - the manifold is smooth; this would be a bug
+            raise ConvergenceError("manifold integration did not reach its end", float("nan"), max_steps)
+        self.tau_b = tau
+        self.y_b, self.dy_b = y, dy
+        if self.sign > 0:
+            # Y = u + (3π/8)/u, u = c e^τ: fit c at τ_b from Y(τ_b)
+            u = (y + o.sqrt(y * y - 3 * o.pi / 2)) / 2
+            self.log_c = o.log(u) - tau
+        self.starts = [s.tau0 for s in self.segments]
+        self._h_ends = [self._eval_h(s.coef, 0) for s in self.segments] + [dy + 3 * y]
+
+    @staticmethod
+    def _eval_poly(Y, u):
+        y = dy = 0
+        K = len(Y) - 1
+        for k in range(K, -1, -1):
+            y = y * u + Y[k]
+        for k in range(K, 0, -1):
+            dy = dy * u + k * Y[k]
+        return y, dy
+
+    def _eval_h(self, Y, u):
+        y, dy = self._eval_poly(Y, u)
+        return dy + 3 * y
+
+    # ---- evaluation -----------------------------------------------------------------
+    def y_dy(self, tau):
+        """Y(τ), dY/dτ at a scalar τ (generic arithmetic)."""
+        o = self.ops
+        if tau <= self.tau_a:
+            return self.series_y(self.sign * o.exp(self.lam * tau))
+        if tau >= self.tau_b:
+            if self.sign < 0:
+                raise ValueError("τ beyond the lower branch")
+            u = o.exp(self.log_c + tau)
+            a = 3 * o.pi / 8
+            return u + a / u, u - a / u
+        i = _bisect(self.starts, tau)
+        s = self.segments[i]
+        return self._eval_poly(s.coef, tau - s.tau0)
+
+    def find_tau(self, target):
+        """τ with Y' + 3Y = target (target on this branch's side of 3y*). Returns (τ, z or None, iterations)."""
+        o = self.ops
+        tol = 2.0**-50 if self.ops is _FloatOps else o.num(10) ** (-self.ops.dps)
+        h_a = self._h_ends[0]
+        it = 0
+        if (target - 3 * self.ystar) * self.sign <= (h_a - 3 * self.ystar) * self.sign:
+            # series region: Newton in z, started from the linearisation h ≈ 3y* + (λ+3) z
+            z = (target - 3 * self.ystar) / (self.lam + 3)
+            for it in range(1, 60):
+                h, dh = self.series_h(z)
+                dz = (h - target) / dh
+                z -= dz
+                if abs(dz) <= tol * max(abs(z), tol):
+                    break
+            if z == 0:
+                return None, z, it
+            return o.log(abs(z)) / self.lam, z, it
+        if self.sign > 0 and target >= self._h_ends[-1]:
+            # asymptotic region: 4u + (3π/4)/u = target  ->  u = (γ/2)[1 + √(1 − 3π/(4γ²))] (eq:A>)
+            gam = target / 4
+            u = gam / 2 * (1 + o.sqrt(1 - 3 * o.pi / (4 * gam * gam)))
+            return o.log(u) - self.log_c, None, 1
+        # Taylor region: h is monotone along the branch; locate the segment, Newton inside it
+        ends = self._h_ends
+        lo, hi = 0, len(self.segments) - 1
+        while lo < hi:  # first segment whose end value passes the target
+            mid = (lo + hi) // 2
+            if (ends[mid + 1] - target) * self.sign >= 0:
+                hi = mid
+            else:
+                lo = mid + 1
+        s = self.segments[lo]
+        Y = s.coef
+        # derivative coefficients of h(u) = Y'(u) + 3Y(u)
+        K = len(Y) - 1
+        hc = [(k + 1) * Y[k + 1] + 3 * Y[k] for k in range(K)] + [3 * Y[K]]
+        u = s.h * (target - ends[lo]) / (ends[lo + 1] - ends[lo])
+        for it in range(1, 60):
+            hv, dhv = self._eval_poly(hc, u)
+            du = (hv - target) / dhv
+            u -= du
+            if abs(du) <= tol * (abs(s.tau0) + 1):
+                break
+        return s.tau0 + u, None, it
+
+
+def _bisect(starts, x):
+    lo, hi = 0, len(starts) - 1
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if starts[mid] <= x:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+@functools.lru_cache(maxsize=16)
+def _float_branch(sign, order=30, rtol=1e-16):
+    return _Branch(_FloatOps, sign, order, rtol)
+
+
+@functools.lru_cache(maxsize=8)
+def _float_arrays(sign, order=30, rtol=1e-16):
+    """The float branch in array form for vectorised evaluation."""
+    b = _float_branch(sign, order, rtol)
+    starts = np.array([float(s.tau0) for s in b.segments])
+    coef = np.array([[float(c) for c in s.coef] for s in b.segments])
+    series = np.array([float(c) for c in b.series])
+    return b, starts, coef, series
+
+
+def _eval_branch_vec(sign, tau, order=30, rtol=1e-16):
+    """Vectorised Y(τ), dY/dτ on one branch (float64)."""
+    b, starts, coef, series = _float_arrays(sign, order, rtol)
+    tau = np.asarray(tau, dtype=float)
+    y = np.empty_like(tau)
+    dy = np.empty_like(tau)
+    lam = b.lam
+    m_ser = tau <= b.tau_a
+    if np.any(m_ser):
+        z = sign * np.exp(lam * tau[m_ser])
+        ys = np.zeros_like(z)
+        ds = np.zeros_like(z)
+        for k in range(len(series) - 1, -1, -1):
+            ys = ys * z + series[k]
+            ds = ds * z + k * lam * series[k]
+        y[m_ser], dy[m_ser] = ys, ds
+    m_asy = tau >= b.tau_b
+    if np.any(m_asy):
+        if sign < 0:
+            raise ValueError("evaluation beyond the lower branch of the SCE manifold")
+        u = np.exp(b.log_c + tau[m_asy])
+        a = 3 * math.pi / 8
+        y[m_asy], dy[m_asy] = u + a / u, u - a / u
+    m_tay = ~(m_ser | m_asy)
+    if np.any(m_tay):
+        tt = tau[m_tay]
+        idx = np.clip(np.searchsorted(starts, tt, side="right") - 1, 0, len(starts) - 1)
+        uu = tt - starts[idx]
+        cc = coef[idx]
+        K = cc.shape[1] - 1
+        yt = cc[:, K].copy()
+        dt = K * cc[:, K]
+        for k in range(K - 1, -1, -1):
+            yt = yt * uu + cc[:, k]
+            if k > 0:
+                dt = dt * uu + k * cc[:, k]
+        y[m_tay], dy[m_tay] = yt, dt
+    return y, dy
+
+
+# --------------------------------------------------------------------------------------
+# public result and solver
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ContinuousSolution:
+    r"""Solution Γ(n) of eq:cont integ eq for one (g, n_max).
+
+    Attributes
+    ----------
+    g, nmax : float
+        The coupling and the cut-off (``math.inf`` for no cut-off).
+    g_nmax : float
+        γ = g·n_max, the only parameter for finite n_max (``inf`` when n_max = ∞, g > 0).
+    branch : str
+        ``"upper"`` (γ > γ_c: Γ turns over to ~A n⁴), ``"lower"`` (γ < γ_c), ``"critical"``
+        (γ = γ_c or g = 0 with n_max = ∞: Γ = √(π/2) n³ exactly) or ``"no-cutoff"`` (n_max = ∞, g > 0).
+    n, values : ndarray
+        The nodes where the integral equation was re-evaluated, and Γ there.
+    residual : float
+        Max relative residual of the *integral* equation at the nodes (composite Gauss–Legendre).
+    iterations : int
+        Newton iterations of the shift root find.
+    converged : bool
+    message : str
+    """
+
+    g: float
+    nmax: float
+    g_nmax: float
+    branch: str
+    n: np.ndarray = field(repr=False)
+    values: np.ndarray = field(repr=False)
+    residual: float
+    iterations: int
+    converged: bool
+    message: str
+    _tau0: float = field(repr=False, default=0.0)  # τ of the manifold at the reference scale
+    _z0: float | None = field(repr=False, default=None)
+    _order: int = field(repr=False, default=30)
+    _rtol: float = field(repr=False, default=1e-16)
+
+    # t = ln(n / n_ref): n_ref = n_max (finite cut-off) or 1/g (no cut-off)
+    def _t(self, n):
+        n = np.asarray(n, dtype=float)
+        if np.any(~np.isfinite(n)) or np.any(n <= 0):
+            raise ValueError("n must be positive and finite")
+        if math.isfinite(self.nmax):
+            if np.any(n > self.nmax * (1 + 1e-12)):
+                raise ValueError(f"n must not exceed n_max = {self.nmax:g}")
+            return np.log(np.minimum(n, self.nmax) / self.nmax)
+        return np.log(n * self.g) if self.g > 0 else np.log(n)
+
+    def _y_dy(self, n):
+        """y = Γ/n³ and dy/d ln n."""
+        t = self._t(n)
+        if self.branch == "critical":
+            return np.full_like(t, Y_STAR), np.zeros_like(t)
+        sign = 1 if self.branch in ("upper", "no-cutoff") else -1
+        tau = self._tau0 + t
+        if self._z0 is not None:
+            # root in the series region: use z = z0·(n/n_ref)^λ directly (no loss near γ_c)
+            b, _, _, series = _float_arrays(sign, self._order, self._rtol)
+            lam = b.lam
+            y = np.empty_like(t)
+            dy = np.empty_like(t)
+            m = tau <= b.tau_a
+            z = self._z0 * np.exp(lam * t[m])
+            ys = np.zeros_like(z)
+            ds = np.zeros_like(z)
+            for k in range(len(series) - 1, -1, -1):
+                ys = ys * z + series[k]
+                ds = ds * z + k * lam * series[k]
+            y[m], dy[m] = ys, ds
+            if np.any(~m):
+                y[~m], dy[~m] = _eval_branch_vec(sign, tau[~m], self._order, self._rtol)
+            return y, dy
+        return _eval_branch_vec(sign, tau, self._order, self._rtol)
+
+    def gamma(self, n):
+        """Γ(n) at any real 0 < n <= n_max (vectorised), relative error <= 1e-10."""
+        n_arr = np.asarray(n, dtype=float)
+        y, _ = self._y_dy(n_arr)
+        out = n_arr**3 * y
+        return out if out.ndim else float(out)
+
+    __call__ = gamma
+
+    def structure_factor(self, n):
+        """⟨ξ̄_n ξ̄_−n⟩ = 1/(2Γ(n)) (eq:nonlin static 2 pt zeroth order), bar units."""
+        return 0.5 / self.gamma(n)
+
+    def local_exponent(self, n):
+        """d ln Γ / d ln n = 3 + (d ln y/d ln n), exact from the trajectory (3 at small n, -> 4 in the n⁴ tail)."""
+        n_arr = np.asarray(n, dtype=float)
+        y, dy = self._y_dy(n_arr)
+        out = 3 + dy / y
+        return out if out.ndim else float(out)
+
+
+def _check_g_nmax(g, nmax):
+    try:
+        g = float(g)
+    except (TypeError, ValueError):
+        raise ValueError(f"g must be a real number, got {g!r}") from None
+    if not math.isfinite(g) or g < 0:
+        raise ValueError(f"g must be finite and >= 0, got {g!r}")
+    try:
+        nmax = float(nmax)
+    except (TypeError, ValueError):
+        raise ValueError(f"nmax must be a number >= 1 or inf, got {nmax!r}") from None
+    if math.isnan(nmax) or nmax < 1:
+        raise ValueError(f"nmax must be >= 1 (or inf), got {nmax!r}")
+    return g, nmax
+
+
+def _gauss_legendre(m):
+    x, w = np.polynomial.legendre.leggauss(m)
+    return 0.5 * (x + 1), 0.5 * w
+
+
+def _residual(sol, forcing, t_nodes, finite):
+    """Max relative residual of the integral equation, written in t:
+
+        y(t) = F e^t + (3π/8) [ ∫_{-∞}^t e^{-3(t-s)}/y ds + ∫_t^{t_top} e^{(t-s)}/y ds ],
+
+    integrated by composite Gauss–Legendre between the nodes with *stable* recurrences
+    (the lower integral accumulated upwards, the upper one from the top down — never
+    as the difference of two large cumulative sums).
+    """
+    xg, wg = _gauss_legendre(16)
+    # extend below the lowest node far enough that e^{-3Δ} kills the truncated tail
+    lead = np.arange(t_nodes[0] - 15.0, t_nodes[0], 0.5)
+    tt = np.concatenate([lead, t_nodes])
+    d = np.diff(tt)
+    s = tt[:-1, None] + d[:, None] * xg[None, :]
+    w = d[:, None] * wg[None, :]
+    n_ref = sol.nmax if finite else 1.0 / sol.g
+    f = 1.0 / sol._y_dy(np.exp(s) * n_ref)[0]
+    low_inc = np.sum(w * np.exp(-3 * (tt[1:, None] - s)) * f, axis=1)
+    up_inc = np.sum(w * np.exp(-(s - tt[:-1, None])) * f, axis=1)
+    n_t = len(tt)
+    A = np.empty(n_t)
+    y0 = sol._y_dy(np.array([math.exp(tt[0]) * n_ref]))[0][0]
+    A[0] = 1.0 / (3 * y0)  # y ≈ y* far below: ∫ e^{-3(t-s)} ds/y* (its error is damped by e^{-45})
+    decay3 = np.exp(-3 * d)
+    for i in range(n_t - 1):
+        A[i + 1] = decay3[i] * A[i] + low_inc[i]
+    B = np.empty(n_t)
+    if finite:
+        B[-1] = 0.0
+    else:
+        # tail beyond the top node in the asymptotic region y ≈ u + (3π/8)/u, u = c e^t:
+        yt, dyt = sol._y_dy(np.array([math.exp(tt[-1]) * n_ref]))
+        u = 0.5 * (yt[0] + dyt[0])
+        B[-1] = 1 / (2 * u) - (3 * math.pi / 8) / (4 * u**3)
+    decay1 = np.exp(-d)
+    for i in range(n_t - 2, -1, -1):
+        B[i] = decay1[i] * B[i + 1] + up_inc[i]
+    y_nodes = sol._y_dy(np.exp(t_nodes) * n_ref)[0]
+    k = len(lead)
+    rhs = forcing * np.exp(t_nodes) + (3 * math.pi / 8) * (A[k:] + B[k:])
+    return float(np.max(np.abs(y_nodes - rhs) / y_nodes))
+
+
+def solve_continuous(g, nmax=math.inf, *, tol=1e-11, order=30, rtol=1e-16, nodes_per_unit=4):
+    r"""Solve eq:cont integ eq for Γ(n), 0 < n <= n_max.
+
+    Parameters
+    ----------
+    g : float
+        The coupling of eq:g definition, g >= 0.
+    nmax : float or int
+        The cut-off n_max >= 1, or ``math.inf`` / ``float("inf")`` (then g > 0, or g = 0 where
+        Γ = √(π/2) n³ exactly).
+    tol : float
+        Largest acceptable max relative residual of the integral equation at the nodes.
+    order, rtol : int, float
+        Taylor order and per-step relative tolerance of the universal trajectory
+        (lower them only to study convergence).
+    nodes_per_unit : int
+        Residual nodes per unit of ln n.
+
+    Returns
+    -------
+    ContinuousSolution
+        ``.gamma(n)`` gives Γ at any real n, ``.structure_factor(n)``, ``.local_exponent(n)``.
+
+    Raises
+    ------
+    ValueError
+        For g < 0, non-finite g, n_max < 1 or NaN.
+    ConvergenceError
+        If the re-evaluated residual exceeds ``tol`` (carries the residual).
+    """
+    g, nmax = _check_g_nmax(g, nmax)
+    finite = math.isfinite(nmax)
+    z0 = None
+    if not finite and g == 0:
+        branch, tau0, iters, gn = "critical", 0.0, 0, 0.0
+    elif not finite:
+        b = _float_branch(1, order, rtol)
+        branch, tau0, iters, gn = "no-cutoff", -b.log_c, 0, math.inf  # Γ -> g n⁴: u = c e^τ = g n
+    else:
+        gn = g * nmax
+        if gn == GAMMA_C:
+            branch, tau0, iters = "critical", 0.0, 0
+        else:
+            sign = 1 if gn > GAMMA_C else -1
+            branch = "upper" if sign > 0 else "lower"
+            b = _float_branch(sign, order, rtol)
+            tau0, z0, iters = b.find_tau(4 * gn)
+            if tau0 is None:  # exactly at the fixed point within rounding
+                branch, tau0, z0 = "critical", 0.0, None
+    sol = ContinuousSolution(g, nmax, gn, branch, np.empty(0), np.empty(0), 0.0, iters, True, "",
+                             tau0, z0, order, rtol)
+    # residual nodes in t = ln(n/n_ref): from deep in the n³ region to the cut-off (or the n⁴ tail)
+    if finite:
+        t_lo = min(-12.0, -math.log(max(gn, 1e-300)) - 12.0) if gn > 0 else -12.0
+        t_lo = max(t_lo, -60.0)
+        t_nodes = np.linspace(t_lo, 0.0, int(round(-t_lo * nodes_per_unit)) + 1)
+        forcing = gn
+    else:
+        t_nodes = np.linspace(-12.0, 14.0, 26 * nodes_per_unit + 1)
+        forcing = 1.0 if g > 0 else 0.0
+        if g == 0:
+            t_nodes = np.linspace(-12.0, 12.0, 24 * nodes_per_unit + 1)
+    if not finite and g == 0:
+        n_ref = 1.0
+    else:
+        n_ref = nmax if finite else 1.0 / g
+    n_nodes = np.exp(t_nodes) * n_ref
+    if not finite and g == 0:
+        res = 0.0  # Γ = √(π/2) n³ solves the equation exactly (checked in tests by quad)
+    else:
+        res = _residual(sol, forcing, t_nodes, finite)
+    values = sol.gamma(n_nodes)
+    converged = res <= tol
+    msg = (f"converged: residual {res:.2e} <= {tol:.1e}" if converged
+           else f"residual {res:.2e} exceeds tolerance {tol:.1e}")
+    sol = ContinuousSolution(g, nmax, gn, branch, n_nodes, values, res, iters, converged, msg,
+                             tau0, z0, order, rtol)
+    if not converged:
+        raise ConvergenceError(f"continuous SCE solve for g={g!r}, nmax={nmax!r}: {msg}", res, iters)
+    return sol
+
+
+# --------------------------------------------------------------------------------------
+# high-precision path
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MpContinuousSolution:
+    """The solution in mpmath arithmetic: ``.gamma(n)`` returns mpmath numbers."""
+
+    g: object
+    nmax: object
+    branch: str
+    dps: int
+    iterations: int
+    _branch_obj: object = field(repr=False, default=None)
+    _tau0: object = field(repr=False, default=None)
+    _z0: object = field(repr=False, default=None)
+
+    def gamma(self, n):
+        import mpmath
+
+        if isinstance(n, (list, tuple, np.ndarray)):
+            return [self.gamma(v) for v in n]
+        with mpmath.workdps(self.dps):
+            n = mpmath.mpf(n)
+            if n <= 0:
+                raise ValueError("n must be positive")
+            ystar = mpmath.sqrt(mpmath.pi / 2)
+            if self.branch == "critical":
+                return n**3 * ystar
+            if mpmath.isinf(self.nmax):
+                t = mpmath.log(n * self.g)
+            else:
+                if n > self.nmax:
+                    raise ValueError("n must not exceed n_max")
+                t = mpmath.log(n / self.nmax)
+            b = self._branch_obj
+            if self._z0 is not None:
+                z = self._z0 * mpmath.exp(b.lam * t)
+                if abs(z) <= b.z_a:
+                    return n**3 * b.series_y(z)[0]
+            return n**3 * b.y_dy(self._tau0 + t)[0]
+
+
+@functools.lru_cache(maxsize=8)
+def _mp_branch(sign, dps):
+    import mpmath
+
+    with mpmath.workdps(dps + 10):
+        order = max(30, int(1.4 * dps))
+        return _Branch(_MpOps(dps + 10), sign, order, mpmath.mpf(10) ** (-(dps + 5)))
+
+
+def solve_continuous_mp(g, nmax=math.inf, dps=30):
+    """The same solver in mpmath arithmetic with ``dps`` decimal digits (default 30).
+
+    Slow (about a second for the first call of a branch) but accurate to ~dps digits; used by the
+    tests as the reference that the float64 :func:`solve_continuous` matches to 1e-10.
+    ``g`` and ``nmax`` may be strings or mpmath numbers for exact input.
+    """
+    import mpmath
+
+    with mpmath.workdps(dps + 10):
+        gm = mpmath.mpf(g)
+        nm = mpmath.inf if (isinstance(nmax, float) and math.isinf(nmax)) or str(nmax) == "inf" else mpmath.mpf(nmax)
+        _check_g_nmax(float(gm), float(nm))
+        if mpmath.isinf(nm):
+            if gm == 0:
+                return MpContinuousSolution(gm, nm, "critical", dps, 0)
+            b = _mp_branch(1, dps)
+            return MpContinuousSolution(gm, nm, "no-cutoff", dps, 0, b, -b.log_c, None)
+        gn = gm * nm
+        gc = 3 * mpmath.sqrt(2 * mpmath.pi) / 8
+        if gn == gc:
+            return MpContinuousSolution(gm, nm, "critical", dps, 0)
+        sign = 1 if gn > gc else -1
+        b = _mp_branch(sign, dps)
+        tau0, z0, it = b.find_tau(4 * gn)
+        return MpContinuousSolution(gm, nm, "upper" if sign > 0 else "lower", dps, it, b, tau0, z0)

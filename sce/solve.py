@@ -1,0 +1,230 @@
+r"""Command line: solve the SCE for Γ(n) and print it (``python -m sce.solve`` or ``sce-solve``).
+
+Example::
+
+    python -m sce.solve --g 0.1 --nmax 20
+    python -m sce.solve --g 0.02 --nmax inf --n 1,10,100 --json
+    python -m sce.solve --g 0.5 --nmax 20 --plot gamma.png
+
+Bad input ends with a one-line message on stderr and exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+from . import __version__
+from .analysis import fit_cubic_quartic, heuristic_A, regime
+from .continuous import GAMMA_C, solve_continuous
+from .errors import ConvergenceError
+
+PROG = "sce-solve"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2 — never a usage dump or traceback
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _nmax_arg(text):
+    t = text.strip().lower()
+    if t in ("inf", "infinity", "∞"):
+        return math.inf
+    try:
+        v = int(t)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"n_max must be a positive integer or 'inf', got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"n_max must be >= 1, got {v}")
+    return v
+
+
+def _g_arg(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"g must be a number, got {text!r}") from None
+    if not math.isfinite(v) or v < 0:
+        raise argparse.ArgumentTypeError(f"g must be finite and >= 0, got {text!r}")
+    return v
+
+
+def _n_list(text):
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            v = float(part)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--n takes comma-separated positive numbers, got {part!r}") from None
+        if not math.isfinite(v) or v <= 0:
+            raise argparse.ArgumentTypeError(f"every n in --n must be positive and finite, got {part!r}")
+        out.append(v)
+    if not out:
+        raise argparse.ArgumentTypeError("--n is empty")
+    return out
+
+
+def build_parser():
+    p = _Parser(
+        prog=PROG,
+        description=(
+            "Solve the self-consistent expansion (SCE) of a thermally driven elastic sheet for the effective "
+            "coupling Γ(n) (Steinbock & Katzav, eq:cont integ eq), in the paper's bar units: the static "
+            "structure factor is <ξ_n ξ_-n> = 1/(2Γ_n) and the time correlation decays as exp(-Γ_n t)."),
+        epilog="Bad input ends with a one-line message and exit status 2.",
+    )
+    p.add_argument("--g", type=_g_arg, help="the dimensionless coupling g of eq:g definition (>= 0); "
+                   "g >> 1 is the linear regime, g << 2/n_max the extreme nonlinear one")
+    p.add_argument("--nmax", type=_nmax_arg, default=20,
+                   help="the cut-off n_max (integer >= 1, or 'inf' for no cut-off); the sheet's lattice "
+                        "has |n_x|,|n_y| <= n_max, i.e. n_max = L/(2a) (default 20: the paper's 41x41 simulations)")
+    p.add_argument("--n", type=_n_list, metavar="LIST",
+                   help="comma-separated positive mode numbers n at which to print Γ (default 1..n_max; "
+                        "for n_max = inf a 1-2-5 series from 1 to 1000)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="draw Γ/n³ and the structure factor 1/(2Γ) on log axes with n^-3 and n^-4 guides")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    return p
+
+
+def _check_plot_path(path):
+    if not path.lower().endswith(".png"):
+        raise ValueError(f"--plot needs a .png file name, got {path!r}")
+    d = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(d):
+        raise ValueError(f"cannot write --plot {path!r}: directory {d!r} does not exist")
+    if not os.access(d, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise ValueError(f"cannot write --plot {path!r}: permission denied")
+
+
+def _default_n(nmax):
+    if math.isfinite(nmax):
+        return [float(k) for k in range(1, int(nmax) + 1)]
+    return [float(m * 10**e) for e in range(3) for m in (1, 2, 5)] + [1000.0]
+
+
+def compute(args):
+    """Everything the CLI prints, as the JSON-ready dict (keys are stable; new ones are only added)."""
+    g, nmax = args.g, args.nmax
+    n = args.n or _default_n(nmax)
+    if math.isfinite(nmax) and max(n) > nmax:
+        raise ValueError(f"--n values must not exceed n_max = {nmax}, got {max(n):g}")
+    sol = solve_continuous(g, nmax)
+    n_arr = np.asarray(n, dtype=float)
+    gam = sol.gamma(n_arr)
+    if math.isfinite(nmax):
+        n_fit = np.arange(1, int(nmax) + 1, dtype=float)
+        fit_note = f"integer n = 1..{int(nmax)}"
+    else:
+        n_fit = n_arr
+        fit_note = "the printed n"
+    if n_fit.size >= 2:
+        fit = fit_cubic_quartic(n_fit, sol.gamma(n_fit))
+        fit_d = fit.as_dict()
+        hA, hnc = heuristic_A(g, nmax, fit.C)
+    else:  # n_max = 1: a two-parameter fit to one point is not defined
+        fit_d = {"C": None, "A": None, "n_c": None}
+        hA, hnc = None, None
+    out = {
+        "g": g,
+        "nmax": int(nmax) if math.isfinite(nmax) else "inf",
+        "g_nmax": g * nmax if math.isfinite(nmax) else ("inf" if g > 0 else 0.0),
+        "regime": regime(g, nmax),
+        "branch": sol.branch,
+        "fit": fit_d,
+        "fit_points": fit_note,
+        "heuristic": {"A": hA, "n_c": hnc},
+        "continuous": {"residual": sol.residual, "iterations": sol.iterations, "converged": sol.converged},
+        "version": __version__,
+        "modes": [
+            {"n": float(nn), "gamma_continuous": float(gg), "structure_factor": float(0.5 / gg),
+             "local_exponent": float(le)}
+            for nn, gg, le in zip(n_arr, np.atleast_1d(gam), np.atleast_1d(sol.local_exponent(n_arr)))
+        ],
+    }
+    return out, sol
+
+
+def _fmt(v, spec=".6g"):
+    return "n/a" if v is None else (f"{v:{spec}}" if isinstance(v, float) and math.isfinite(v) else str(v))
+
+
+def format_table(out):
+    nm = out["nmax"]
+    lines = [
+        f"# sce {out['version']}: continuous SCE (eq:cont integ eq), bar units; <ξ_n ξ_-n> = 1/(2Γ)",
+        f"# g = {out['g']:g}   n_max = {nm}   γ = g·n_max = {_fmt(out['g_nmax'])}   (γ_c = 3√(2π)/8 = {GAMMA_C:.6f})"
+        f"   regime: {out['regime']}",
+        f"# fit Γ_n ≈ C n³ + A n⁴ over {out['fit_points']} (relative least squares): "
+        f"C = {_fmt(out['fit']['C'])}, A = {_fmt(out['fit']['A'])}, n_c = |C/A| = {_fmt(out['fit']['n_c'])}",
+        f"# heuristic eq:A heuristic: A ≈ g − 3C/(4 n_max) = {_fmt(out['heuristic']['A'])}, "
+        f"n_c = {_fmt(out['heuristic']['n_c'])}",
+        f"# solve: residual {out['continuous']['residual']:.1e}, {out['continuous']['iterations']} Newton iterations",
+        f"{'n':>10} {'Gamma_cont':>16} {'1/(2Gamma)':>14} {'dlnG/dlnn':>10}",
+    ]
+    for m in out["modes"]:
+        lines.append(f"{m['n']:>10g} {m['gamma_continuous']:>16.10g} {m['structure_factor']:>14.6e} "
+                     f"{m['local_exponent']:>10.4f}")
+    return "\n".join(lines)
+
+
+def plot(out, sol, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    nm = out["nmax"]
+    top = float(nm) if nm != "inf" else max(m["n"] for m in out["modes"])
+    ng = np.geomspace(min(1.0, min(m["n"] for m in out["modes"])), top, 400)
+    gg = sol.gamma(ng)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    ax[0].loglog(ng, gg / ng**3, label="SCE continuous")
+    ax[0].axhline(math.sqrt(math.pi / 2), ls=":", c="k", label="√(π/2)")
+    ax[0].set_xlabel("n")
+    ax[0].set_ylabel("Γ / n³")
+    ax[1].loglog(ng, 0.5 / gg, label="1/(2Γ)")
+    s0 = 0.5 / gg[0]
+    ax[1].loglog(ng, s0 * (ng / ng[0]) ** -3, "--", c="gray", label="∝ n⁻³")
+    ax[1].loglog(ng, 0.5 / gg[-1] * (ng / ng[-1]) ** -4, ":", c="gray", label="∝ n⁻⁴")
+    ax[1].set_xlabel("n")
+    ax[1].set_ylabel("⟨ξ_n ξ_−n⟩")
+    for a in ax:
+        a.legend()
+    fig.suptitle(f"g = {out['g']:g}, n_max = {nm}, regime {out['regime']}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.g is None:
+            raise ValueError("--g is required (the coupling g >= 0)")
+        if args.plot:
+            _check_plot_path(args.plot)
+        out, sol = compute(args)
+        if args.plot:
+            plot(out, sol, args.plot)
+    except (ValueError, OSError) as e:
+        parser.exit(2, f"{PROG}: error: {e}\n")
+    except ConvergenceError as e:
+        parser.exit(1, f"{PROG}: solver did not converge: {e}\n")
+    if args.json:
+        print(json.dumps(out, indent=1, allow_nan=False, default=str))
+    else:
+        print(format_table(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""The command line `python -m sce.solve`: output, JSON contract, plots and bad input."""
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sce.continuous import solve_continuous
+from sce.solve import main
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "sce.solve", *args], capture_output=True, text=True)
+
+
+def test_json_contract(capsys):
+    assert main(["--g", "0.1", "--nmax", "20", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["g"] == 0.1 and out["nmax"] == 20 and out["regime"] == "nonlinear"
+    assert set(out["fit"]) >= {"C", "A", "n_c"} and set(out["heuristic"]) >= {"A", "n_c"}
+    assert [m["n"] for m in out["modes"]] == list(range(1, 21))
+    sol = solve_continuous(0.1, 20)
+    for m in out["modes"]:
+        assert m["gamma_continuous"] == pytest.approx(float(sol.gamma(m["n"])), rel=1e-14)
+        assert m["structure_factor"] == pytest.approx(0.5 / m["gamma_continuous"], rel=1e-14)
+        assert 3 <= m["local_exponent"] <= 4
+    assert out["fit"]["n_c"] == pytest.approx(abs(out["fit"]["C"] / out["fit"]["A"]))
+    assert out["heuristic"]["A"] == pytest.approx(0.1 - 3 * out["fit"]["C"] / 80)
+
+
+def test_json_inf_and_n(capsys):
+    assert main(["--g", "0.02", "--nmax", "inf", "--n", "1,10,100.5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["nmax"] == "inf"
+    assert [m["n"] for m in out["modes"]] == [1, 10, 100.5]
+    assert out["modes"][2]["gamma_continuous"] == pytest.approx(float(solve_continuous(0.02, math.inf).gamma(100.5)))
+
+
+def test_table_output():
+    r = run("--g", "0.1", "--nmax", "20")
+    assert r.returncode == 0, r.stderr
+    rows = [l.split() for l in r.stdout.splitlines() if not l.startswith("#")][1:]
+    assert len(rows) == 20
+    n = np.array([float(x[0]) for x in rows])
+    np.testing.assert_allclose([float(x[1]) for x in rows], solve_continuous(0.1, 20).gamma(n), rtol=1e-9)
+    assert "regime: nonlinear" in r.stdout
+
+
+def test_plot(tmp_path):
+    p = tmp_path / "g.png"
+    r = run("--g", "0.5", "--nmax", "20", "--plot", str(p))
+    assert r.returncode == 0, r.stderr
+    assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("args", [["--g", "-1"], ["--g", "nan"], ["--g", "inf"], ["--nmax", "20"], ["--g", "1", "--nmax", "0"],
+                                  ["--g", "1", "--nmax", "2.5"], ["--g", "1", "--nmax", "abc"], ["--g", "1", "--n", "0"],
+                                  ["--g", "1", "--n", "1,-2"], ["--g", "1", "--n", "x"], ["--g", "1", "--nmax", "5", "--n", "6"],
+                                  ["--g", "1", "--plot", "/nonexistent-dir/x.png"], ["--g", "1", "--plot", "x.txt"],
+                                  ["--g", "1", "--bogus"]])
+def test_bad_input_exit_2(args):
+    r = run(*args)
+    assert r.returncode == 2
+    assert r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_help_mentions_every_option():
+    r = run("--help")
+    assert r.returncode == 0
+    for opt in ("--g", "--nmax", "--n", "--json", "--plot"):
+        assert opt in r.stdout
