@@ -22,6 +22,7 @@ from . import __version__
 from .analysis import fit_cubic_quartic, heuristic_A, regime
 from .continuous import GAMMA_C, solve_continuous
 from .errors import ConvergenceError
+from .physical import add_physical_arguments, list_materials, sheet_from_args
 
 PROG = "sce-solve"
 
@@ -81,16 +82,19 @@ def build_parser():
     )
     p.add_argument("--g", type=_g_arg, help="the dimensionless coupling g of eq:g definition (>= 0); "
                    "g >> 1 is the linear regime, g << 2/n_max the extreme nonlinear one")
-    p.add_argument("--nmax", type=_nmax_arg, default=20,
+    p.add_argument("--nmax", type=_nmax_arg, default=None,
                    help="the cut-off n_max (integer >= 1, or 'inf' for no cut-off); the sheet's lattice "
-                        "has |n_x|,|n_y| <= n_max, i.e. n_max = L/(2a) (default 20: the paper's 41x41 simulations)")
+                        "has |n_x|,|n_y| <= n_max, i.e. n_max = L/(2a) (default 20: the paper's 41x41 simulations; "
+                        "with --material, floor(L/(2a)))")
     p.add_argument("--n", type=_n_list, metavar="LIST",
-                   help="comma-separated positive mode numbers n at which to print Γ (default 1..n_max; "
-                        "for n_max = inf a 1-2-5 series from 1 to 1000)")
+                   help="comma-separated positive mode numbers n at which to print Γ (default 1..n_max for "
+                        "n_max <= 64, else ~40 log-spaced integers up to n_max; for n_max = inf a 1-2-5 series "
+                        "from 1 to 1000)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--plot", metavar="FILE.png",
                    help="draw Γ/n³ and the structure factor 1/(2Γ) on log axes with n^-3 and n^-4 guides")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    add_physical_arguments(p)
     return p
 
 
@@ -106,13 +110,21 @@ def _check_plot_path(path):
 
 def _default_n(nmax):
     if math.isfinite(nmax):
-        return [float(k) for k in range(1, int(nmax) + 1)]
+        if nmax <= 64:
+            return [float(k) for k in range(1, int(nmax) + 1)]
+        return sorted({float(k) for k in np.unique(np.rint(np.geomspace(1, nmax, 40)))})
     return [float(m * 10**e) for e in range(3) for m in (1, 2, 5)] + [1000.0]
 
 
 def compute(args):
     """Everything the CLI prints, as the JSON-ready dict (keys are stable; new ones are only added)."""
-    g, nmax = args.g, args.nmax
+    sheet = sheet_from_args(args)
+    if sheet is not None:
+        g, nmax = sheet.g, sheet.nmax
+    else:
+        if args.g is None:
+            raise ValueError("--g is required (the coupling g >= 0), or give a --material / physical parameters")
+        g, nmax = args.g, (20 if args.nmax is None else args.nmax)
     n = args.n or _default_n(nmax)
     if math.isfinite(nmax) and max(n) > nmax:
         raise ValueError(f"--n values must not exceed n_max = {nmax}, got {max(n):g}")
@@ -149,6 +161,9 @@ def compute(args):
             for nn, gg, le in zip(n_arr, np.atleast_1d(gam), np.atleast_1d(sol.local_exponent(n_arr)))
         ],
     }
+    if sheet is not None:
+        out["physical"] = sheet.to_json(n_arr, np.atleast_1d(gam))
+        out["_sheet"] = sheet
     return out, sol
 
 
@@ -169,9 +184,18 @@ def format_table(out):
         f"# solve: residual {out['continuous']['residual']:.1e}, {out['continuous']['iterations']} Newton iterations",
         f"{'n':>10} {'Gamma_cont':>16} {'1/(2Gamma)':>14} {'dlnG/dlnn':>10}",
     ]
-    for m in out["modes"]:
-        lines.append(f"{m['n']:>10g} {m['gamma_continuous']:>16.10g} {m['structure_factor']:>14.6e} "
-                     f"{m['local_exponent']:>10.4f}")
+    sheet = out.get("_sheet")
+    if sheet is not None:
+        lines[1:1] = ["# " + line for line in sheet.summary()]
+        n = np.array([m["n"] for m in out["modes"]])
+        cols = sheet.columns(n, np.array([m["gamma_continuous"] for m in out["modes"]]))
+        lines[-1] += "".join(f" {k:>16}" for k in cols)
+    for i, m in enumerate(out["modes"]):
+        row = (f"{m['n']:>10g} {m['gamma_continuous']:>16.10g} {m['structure_factor']:>14.6e} "
+               f"{m['local_exponent']:>10.4f}")
+        if sheet is not None:
+            row += "".join(f" {v[i]:>16.6e}" for v in cols.values())
+        lines.append(row)
     return "\n".join(lines)
 
 
@@ -207,9 +231,10 @@ def plot(out, sol, path):
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.material is not None and args.material.strip().lower() == "list":
+        print(list_materials())
+        return 0
     try:
-        if args.g is None:
-            raise ValueError("--g is required (the coupling g >= 0)")
         if args.plot:
             _check_plot_path(args.plot)
         out, sol = compute(args)
@@ -220,7 +245,7 @@ def main(argv=None):
     except ConvergenceError as e:
         parser.exit(1, f"{PROG}: solver did not converge: {e}\n")
     if args.json:
-        print(json.dumps(out, indent=1, allow_nan=False, default=str))
+        print(json.dumps({k: v for k, v in out.items() if not k.startswith("_")}, indent=1, allow_nan=False))
     else:
         print(format_table(out))
     return 0

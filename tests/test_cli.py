@@ -72,3 +72,30 @@ def test_help_mentions_every_option():
     assert r.returncode == 0
     for opt in ("--g", "--nmax", "--n", "--json", "--plot"):
         assert opt in r.stdout
+
+
+def test_material_graphene(capsys):
+    from sce.physical import make_sheet
+
+    sheet = make_sheet("graphene")
+    assert main(["--material", "graphene", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["g"] == pytest.approx(sheet.g) and out["nmax"] == sheet.nmax == 833
+    assert out["regime"] == "intermediate" and "physical" in out
+    r = run("--material", "graphene")
+    assert r.returncode == 0, r.stderr
+    assert "[m^2]" in r.stdout and "nmax = 833" in r.stdout
+
+
+@pytest.mark.parametrize("args", [["--material", "unobtainium"], ["--g", "0.1", "--material", "graphene"],
+                                  ["--E", "1e9", "--h", "1e-9", "--T", "300", "--L", "1e-6"],
+                                  ["--material", "graphene", "--T", "nan"], ["--material", "aluminium", "--nu", "0.7"]])
+def test_physical_bad_input_exit_2(args):
+    r = run(*args)
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_material_list():
+    r = run("--material", "list")
+    assert r.returncode == 0 and "graphene" in r.stdout and "aluminium" in r.stdout
