@@ -25,6 +25,8 @@ from .errors import ConvergenceError
 from .physical import add_physical_arguments, list_materials, sheet_from_args
 
 PROG = "sce-solve"
+#: the discrete solve runs by default up to this n_max (n_max = 256 takes tens of seconds)
+DISCRETE_DEFAULT_MAX = 256
 
 
 class _Parser(argparse.ArgumentParser):
@@ -90,6 +92,14 @@ def build_parser():
                    help="comma-separated positive mode numbers n at which to print Γ (default 1..n_max for "
                         "n_max <= 64, else ~40 log-spaced integers up to n_max; for n_max = inf a 1-2-5 series "
                         "from 1 to 1000)")
+    p.add_argument("--lattice", choices=("box", "disk"), default="box",
+                   help="lattice of the discrete SCE (eq:disc integ eq): 'box' |n_x|,|n_y| <= n_max (default; the "
+                        "(2n_max+1)^2 lattice the paper simulates) or 'disk' |n| <= n_max")
+    d = p.add_mutually_exclusive_group()
+    d.add_argument("--discrete", dest="discrete", action="store_true", default=None,
+                   help=f"solve the discrete lattice SCE even for n_max > {DISCRETE_DEFAULT_MAX} "
+                        f"(it runs by default for n_max <= {DISCRETE_DEFAULT_MAX})")
+    d.add_argument("--no-discrete", dest="discrete", action="store_false", help="skip the discrete lattice solve")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--plot", metavar="FILE.png",
                    help="draw Γ/n³ and the structure factor 1/(2Γ) on log axes with n^-3 and n^-4 guides")
@@ -161,10 +171,43 @@ def compute(args):
             for nn, gg, le in zip(n_arr, np.atleast_1d(gam), np.atleast_1d(sol.local_exponent(n_arr)))
         ],
     }
+    disc = _discrete(args, g, nmax, sol)
+    out["lattice"] = disc["lattice"]
+    out["discrete_note"] = disc["note"]
+    out["fit_discrete"] = disc["fit"]
+    if disc["solution"] is not None:
+        ls = disc["solution"]
+        out["discrete"] = {"residual": ls.residual, "iterations": ls.iterations, "converged": ls.converged}
+    for m in out["modes"]:
+        k = m["n"]
+        on = disc["solution"] is not None and float(k).is_integer() and 1 <= k <= nmax
+        m["gamma_discrete_axis"] = float(disc["solution"].axis[int(k) - 1]) if on else None
+        m["gamma_discrete_shell"] = float(disc["solution"].shell[int(k) - 1]) if on else None
+        # like for like: the harmonic mean of the continuous Γ(|n|) over the same shell modes
+        m["shell_discrete_over_continuous"] = float(disc["solution"].ratio_continuous[int(k) - 1]) if on else None
     if sheet is not None:
         out["physical"] = sheet.to_json(n_arr, np.atleast_1d(gam))
         out["_sheet"] = sheet
     return out, sol
+
+
+def _discrete(args, g, nmax, sol):
+    """The discrete lattice solve, if it runs: by default for n_max <= DISCRETE_DEFAULT_MAX."""
+    if not math.isfinite(nmax):
+        return {"lattice": None, "note": "n_max = inf: no lattice, no discrete solve", "fit": None, "solution": None}
+    run = args.discrete if args.discrete is not None else nmax <= DISCRETE_DEFAULT_MAX
+    if not run:
+        note = ("discrete solve skipped (--no-discrete)" if args.discrete is False else
+                f"discrete solve skipped: n_max > {DISCRETE_DEFAULT_MAX}; --discrete runs it")
+        return {"lattice": args.lattice, "note": note, "fit": None, "solution": None}
+    from .lattice import solve_lattice
+
+    ls = solve_lattice(g, int(nmax), args.lattice, continuous=sol)
+    k = np.arange(1, int(nmax) + 1, dtype=float)
+    fit = fit_cubic_quartic(k, ls.shell).as_dict() if nmax >= 2 else {"C": None, "A": None, "n_c": None}
+    note = (f"discrete SCE (eq:disc integ eq) on the {args.lattice} lattice: residual {ls.residual:.1e}, "
+            f"{ls.iterations} Newton iterations, {ls.elapsed:.2f} s")
+    return {"lattice": args.lattice, "note": note, "fit": fit, "solution": ls}
 
 
 def _fmt(v, spec=".6g"):
@@ -182,8 +225,17 @@ def format_table(out):
         f"# heuristic eq:A heuristic: A ≈ g − 3C/(4 n_max) = {_fmt(out['heuristic']['A'])}, "
         f"n_c = {_fmt(out['heuristic']['n_c'])}",
         f"# solve: residual {out['continuous']['residual']:.1e}, {out['continuous']['iterations']} Newton iterations",
-        f"{'n':>10} {'Gamma_cont':>16} {'1/(2Gamma)':>14} {'dlnG/dlnn':>10}",
+        f"# {out['discrete_note']}",
     ]
+    disc = out.get("discrete") is not None
+    if disc:
+        fd = out["fit_discrete"]
+        lines.append(f"# fit to the discrete shell values: C = {_fmt(fd['C'])}, A = {_fmt(fd['A'])}, "
+                     f"n_c = {_fmt(fd['n_c'])};  Gamma_shell = harmonic mean over round(|n|) = n "
+                     f"(what a simulation's shell average measures), Gamma_axis = Γ at mode (n, 0), shell/cont = Gamma_shell over "
+                     f"the harmonic mean of the continuous Γ(|n|) over the same modes")
+    lines.append(f"{'n':>10} {'Gamma_cont':>16} {'1/(2Gamma)':>14} {'dlnG/dlnn':>10}"
+                 + (f" {'Gamma_shell':>16} {'Gamma_axis':>16} {'shell/cont':>10}" if disc else ""))
     sheet = out.get("_sheet")
     if sheet is not None:
         lines[1:1] = ["# " + line for line in sheet.summary()]
@@ -193,6 +245,10 @@ def format_table(out):
     for i, m in enumerate(out["modes"]):
         row = (f"{m['n']:>10g} {m['gamma_continuous']:>16.10g} {m['structure_factor']:>14.6e} "
                f"{m['local_exponent']:>10.4f}")
+        if disc:
+            sh, ax = m["gamma_discrete_shell"], m["gamma_discrete_axis"]
+            row += (f" {sh:>16.10g} {ax:>16.10g} {m['shell_discrete_over_continuous']:>10.5f}" if sh is not None
+                    else f" {'-':>16} {'-':>16} {'-':>10}")
         if sheet is not None:
             row += "".join(f" {v[i]:>16.6e}" for v in cols.values())
         lines.append(row)

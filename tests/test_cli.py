@@ -99,3 +99,37 @@ def test_physical_bad_input_exit_2(args):
 def test_material_list():
     r = run("--material", "list")
     assert r.returncode == 0 and "graphene" in r.stdout and "aluminium" in r.stdout
+
+
+def test_discrete_columns_json(capsys):
+    from sce.lattice import solve_lattice
+
+    assert main(["--g", "0.1", "--nmax", "8", "--json", "--n", "1,2,2.5,8"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["lattice"] == "box" and set(out["fit_discrete"]) >= {"C", "A", "n_c"}
+    ls = solve_lattice(0.1, 8, "box")
+    for m in out["modes"]:
+        if m["n"] == 2.5:
+            assert m["gamma_discrete_axis"] is None and m["gamma_discrete_shell"] is None
+            continue
+        k = int(m["n"])
+        assert m["gamma_discrete_axis"] == pytest.approx(float(ls.gamma_at(k, 0)), rel=1e-10)
+        assert m["gamma_discrete_shell"] == pytest.approx(float(ls.shell[k - 1]), rel=1e-10)
+    # the discrete fit is the relative least-squares fit to the shell values
+    from sce.analysis import fit_cubic_quartic
+
+    f = fit_cubic_quartic(np.arange(1, 9.0), ls.shell)
+    assert out["fit_discrete"]["C"] == pytest.approx(f.C) and out["fit_discrete"]["A"] == pytest.approx(f.A)
+
+
+def test_discrete_disk_and_skips(capsys):
+    assert main(["--g", "0.1", "--nmax", "6", "--lattice", "disk", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["lattice"] == "disk"
+    assert main(["--g", "0.1", "--nmax", "6", "--no-discrete", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["fit_discrete"] is None and out["modes"][0]["gamma_discrete_shell"] is None
+    assert main(["--g", "0.1", "--nmax", "inf", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["lattice"] is None and out["modes"][0]["gamma_discrete_axis"] is None
+    assert main(["--g", "0.1", "--nmax", "300", "--n", "1,2"]) == 0
+    assert "--discrete runs it" in capsys.readouterr().out
