@@ -1,0 +1,172 @@
+"""Speed of the simulator step (issue 5, item 8): microseconds per realization-step.
+
+Columns, all timed in the same run, interleaved, medians of `--repeats`:
+  floor      the bare transforms one step needs: 4 rfft2 + 4 irfft2 of the full M x M grid
+             (scipy.fft workers=1, workers=2, and axis-by-axis on 2-D views: floor(v));
+             the ratio uses the smallest of the three;
+  floor_pr   the pruned transforms the simulator actually calls, alone;
+  step       validation's ETD step (nonlinear term + exponential update + lattice noise,
+             noise drawn in blocks from per-realization generators, amortised);
+  step+meas  run_segment: step plus the online measurements (variances, multiple-tau correlator);
+  numpy      a straightforward numpy version of the same step: numpy.fft rfft2/irfft2 on full
+             grids, derivatives on the full padded spectrum, real-space white noise and a 9th
+             transform for it (NOTES.md recipe), new temporaries everywhere.
+usage: python benchmarks/bench_simulator.py [--nmax 10 20 40 80] [--batch 8] [--repeats 7]
+"""
+import argparse
+import statistics
+import sys
+import time
+
+import numpy as np
+import scipy.fft as sfft
+
+sys.path.insert(0, ".")
+from validation import build_spec  # noqa: E402
+from validation.ensemble import init_chunk, run_segment, NOISE_BLOCK, _setup  # noqa: E402
+from validation.lattice import Lattice  # noqa: E402
+from validation.model import FvKModel  # noqa: E402
+from validation.noise import unit_noise_batch, gaussian_field  # noqa: E402
+from validation.integrators import ETD  # noqa: E402
+
+
+def numpy_step_factory(g, nmax, dt, B, rng):
+    """Straightforward version: full padded grids, numpy.fft, real-space noise."""
+    M = sfft.next_fast_len(4 * nmax + 1, real=True)
+    kx = np.fft.fftfreq(M, 1.0 / M)[:, None]
+    ky = np.fft.rfftfreq(M, 1.0 / M)[None, :]
+    k2 = kx**2 + ky**2
+    k4 = k2**2
+    mask = (np.abs(kx) <= nmax) & (ky <= nmax)
+    inv4 = np.where(k4 > 0, 1.0 / np.where(k4 > 0, k4, 1), 0.0)
+    lam = g * k4
+    E1 = np.exp(-lam * dt)
+    phi1 = np.where(lam > 0, -np.expm1(-lam * dt) / np.where(lam > 0, lam, 1), dt)
+    sig = np.sqrt(np.where(lam > 0, -np.expm1(-2 * lam * dt) / (2 * np.where(lam > 0, lam, 1)), dt))
+    xi = np.zeros((B, M, M // 2 + 1), complex)
+
+    def L(a, b):
+        return a[0] * b[1] + a[1] * b[0] - 2 * a[2] * b[2]
+
+    def derivs(c):
+        return [np.fft.irfft2(-kx**2 * c, s=(M, M), norm="forward"),
+                np.fft.irfft2(-ky**2 * c, s=(M, M), norm="forward"),
+                np.fft.irfft2(-kx * ky * c, s=(M, M), norm="forward")]
+
+    def step():
+        nonlocal xi
+        f = derivs(xi)
+        S = np.fft.rfft2(L(f, f) / 2 * 2, norm="forward")
+        p = derivs(S * inv4)
+        N = -0.5 * np.fft.rfft2(L(f, p), norm="forward") * mask
+        noise = np.fft.rfft2(rng.standard_normal((B, M, M)) * M, norm="forward") * mask
+        xi = E1 * xi + phi1 * N + sig * noise
+        xi[:, 0, 0] = xi[:, 0, 0].real
+    return step, M
+
+
+def timeit(fn, n):
+    fn()
+    t = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t) / n
+
+
+def bench(nmax, B, repeats, g=0.5):
+    spec = build_spec(g, nmax, steps=10 * NOISE_BLOCK, realizations=B, seed=1, batch=B, burn_in=0)
+    lat, model, stepper, v0 = _setup(spec)
+    M = model.M
+    rng = np.random.default_rng(0)
+    rngs = [np.random.default_rng(i) for i in range(B)]
+    xi = np.stack([gaussian_field(rng, lat, v0) for _ in range(B)])
+    nsteps = NOISE_BLOCK if nmax <= 40 else NOISE_BLOCK // 4
+    x_real = rng.standard_normal((B, M, M))
+    x2 = x_real.reshape(-1, M)
+    Mh = M // 2 + 1
+    c_full = sfft.rfft2(x_real)
+    res = {k: [] for k in ("floor1", "floor2", "floorv", "floor_pr", "step", "meas", "numpy", "step2")}
+
+    def floor(w):
+        def f():
+            for _ in range(4):
+                sfft.rfft2(x_real, norm="forward", workers=w)
+                sfft.irfft2(c_full, s=(M, M), norm="forward", workers=w)
+        return f
+
+    n1, Mh, cS = nmax + 1, M // 2 + 1, model.cS
+    a_xi = np.zeros((3 * B, M, n1), complex)
+    a_phi = np.zeros((3 * B, M, cS), complex)
+    pad = np.zeros((3 * B, M, Mh), complex)
+    x2 = x_real.reshape(-1, M)
+
+    cf = np.ascontiguousarray(c_full)
+
+    def floor_views():  # 8 full transforms done axis by axis on 2-D/3-D views (often faster)
+        for _ in range(4):
+            r = sfft.rfft(x2, axis=-1, norm="forward").reshape(B, M, Mh)
+            sfft.fft(r, axis=-2, norm="forward")
+            a = sfft.ifft(cf, axis=-2, norm="forward")
+            sfft.irfft(a.reshape(-1, Mh), n=M, axis=-1, norm="forward")
+
+    def pruned():  # exactly the transform calls of model.nonlinear, alone (no products)
+        sfft.ifft(a_xi, axis=-2, norm="forward")
+        sfft.irfft(pad.reshape(-1, Mh), n=M, axis=-1, norm="forward")
+        r = sfft.rfft(x2, axis=-1, norm="forward").reshape(B, M, Mh)[..., :cS]
+        sfft.fft(r, axis=-2, norm="forward")
+        sfft.ifft(a_phi, axis=-2, norm="forward")
+        sfft.irfft(pad.reshape(-1, Mh), n=M, axis=-1, norm="forward")
+        r = sfft.rfft(x2, axis=-1, norm="forward").reshape(B, M, Mh)[..., :n1]
+        sfft.fft(r, axis=-2, norm="forward")
+
+    def step_block(w):
+        def f():
+            model.workers = w
+            nz = unit_noise_batch(rngs, lat, nsteps)
+            for k in range(nsteps):
+                stepper.step(xi, nz[k])
+            model.workers = 1
+        return f
+
+    state = init_chunk(spec, 0, B)
+
+    def meas():
+        run_segment(spec, state, NOISE_BLOCK)
+
+    npstep, _ = numpy_step_factory(g, nmax, spec["dt"], B, np.random.default_rng(1))
+
+    n_inner = max(1, int(2e6 / (B * M * M)))
+    for _ in range(repeats):
+        res["floor1"].append(timeit(floor(1), n_inner) / B)
+        res["floor2"].append(timeit(floor(2), n_inner) / B)
+        res["floorv"].append(timeit(floor_views, n_inner) / B)
+        res["floor_pr"].append(timeit(pruned, n_inner) / B)
+        res["step"].append(timeit(step_block(1), 1) / (B * nsteps))
+        res["step2"].append(timeit(step_block(2), 1) / (B * nsteps))
+        if nmax <= 40:
+            res["meas"].append(timeit(meas, 1) / (B * NOISE_BLOCK))
+        res["numpy"].append(timeit(npstep, max(1, n_inner // 2)) / B)
+    med = {k: (statistics.median(v) * 1e6 if v else float("nan")) for k, v in res.items()}
+    return M, med
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--nmax", type=int, nargs="+", default=[10, 20, 40, 80])
+    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--repeats", type=int, default=7)
+    a = ap.parse_args(argv)
+    print(f"# us per realization-step, batch B={a.batch}, medians of {a.repeats}; exact dealiasing, etd")
+    print(f"{'nmax':>5} {'M':>4} {'floor(w1)':>10} {'floor(w2)':>10} {'floor(v)':>9} {'floor_pr':>9} {'step(w1)':>9} "
+          f"{'step(w2)':>9} {'step+meas':>10} {'numpy':>9} {'best/floor':>10} {'numpy/best':>10}")
+    for n in a.nmax:
+        M, m = bench(n, a.batch, a.repeats)
+        fl = min(m["floor1"], m["floor2"], m["floorv"])
+        best = min(m["step"], m["step2"])
+        print(f"{n:5d} {M:4d} {m['floor1']:10.1f} {m['floor2']:10.1f} {m['floorv']:9.1f} {m['floor_pr']:9.1f} {m['step']:9.1f} "
+              f"{m['step2']:9.1f} {m['meas']:10.1f} {m['numpy']:9.1f} {best / fl:10.2f} {m['numpy'] / best:10.2f}",
+              flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,53 @@
+"""The CLI python -m validation.simulate: bad input -> exit 2 with one line, --json keys, --out."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+CMD = [sys.executable, "-m", "validation.simulate"]
+BASE = ["--g", "0.4", "--nmax", "3", "--steps", "256", "--realizations", "2", "--seed", "4"]
+
+
+def run(args, **kw):
+    return subprocess.run(CMD + args, capture_output=True, text=True, cwd=kw.get("cwd", "."), timeout=120)
+
+
+@pytest.mark.parametrize("bad", [
+    ["--g", "-1", "--nmax", "4"], ["--g", "1", "--nmax", "0"], ["--g", "1", "--nmax", "4", "--dt", "0"],
+    ["--g", "1", "--nmax", "4", "--realizations", "0"], ["--g", "1", "--nmax", "4", "--integrator", "rk"],
+    ["--g", "1", "--nmax", "4", "--dealias", "no"], ["--g", "x", "--nmax", "4"],
+    ["--g", "1", "--nmax", "4", "--steps", "4", "--time", "1"]])
+def test_bad_input_exit_2(bad):
+    p = run(bad)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr
+
+
+def test_json_summary_keys():
+    p = run(BASE + ["--json"])
+    assert p.returncode == 0, p.stderr
+    s = json.loads(p.stdout)
+    for k in ("g", "nmax", "dt", "steps", "realizations", "wall_seconds", "shells", "classes"):
+        assert k in s
+    assert [sh["n"] for sh in s["shells"]] == [1, 2, 3]
+    for k in ("n", "gamma_static", "gamma_static_err", "gamma_dynamic", "gamma_dynamic_err"):
+        assert k in s["shells"][0]
+    for k in ("n2", "gamma_static", "gamma_static_err", "gamma_dynamic", "gamma_dynamic_err", "gamma_initial"):
+        assert k in s["classes"][0]
+    assert s["g"] == 0.4 and s["steps"] == 256 and s["realizations"] == 2
+
+
+def test_out_file_and_same_numbers_as_api(tmp_path):
+    out = tmp_path / "run.npz"
+    p = run(BASE + ["--out", str(out)])
+    assert p.returncode == 0, p.stderr
+    z = np.load(out)
+    import sce
+    from validation import simulate
+    assert str(z["version"]) == sce.__version__ and int(z["seed"]) == 4
+    r = simulate(0.4, 3, steps=256, realizations=2, seed=4)
+    assert np.array_equal(z["shell_gamma_static"], r.shell_gamma_static)
+    assert z["mode_C"].shape == r.mode_C.shape and z["class_C"].shape == r.class_C.shape
+    assert not (tmp_path / "run.ckpt").exists()  # checkpoint removed after success

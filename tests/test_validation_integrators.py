@@ -1,0 +1,116 @@
+"""Integrators: exact/known stationary variances of the linear model, blow-up detection, dt rules."""
+import math
+import re
+
+import numpy as np
+import pytest
+
+from validation import simulate, build_spec
+from validation.integrators import (ETD, Euler, BlowUpError, paper_duration, pow2_below, tau_min)
+from validation.lattice import Lattice
+from validation.model import FvKModel
+
+G = 1.0
+NMAX = 4
+
+
+def _zscores(res, want):
+    return (res.class_variance - want) / res.class_variance_err
+
+
+def test_etd_linear_variance_is_exact():
+    """--linear etd: <|xi_n|^2> = 1/(2 g|n|^4) per class, within 5 s.e. (R = 16, t-tails)."""
+    r = simulate(G, NMAX, linear=True, dt=0.01, time=64, realizations=16, seed=11, batch=16)
+    z = _zscores(r, 1.0 / (2 * G * r.classes.astype(float) ** 2))
+    assert np.all(np.abs(z) < 5), z
+    assert np.mean(z**2) < 3.0  # chi^2 per class ~ 1
+    # and the linear correlation is exactly exponential: Gamma_dyn = g|n|^4 (resolved classes)
+    ok = np.isfinite(r.class_gamma_dynamic)
+    zd = (r.class_gamma_dynamic[ok] - G * r.classes[ok] ** 2.0) / r.class_gamma_dynamic_err[ok]
+    assert ok.sum() >= 5 and np.all(np.abs(zd) < 5), zd
+
+
+def test_euler_linear_discrete_variance():
+    """--linear euler: the discrete-time variance 1/(lambda (2 - lambda dt)), not 1/(2 lambda)."""
+    lam_max = G * (2 * NMAX**2) ** 2
+    dt = 1.6 / lam_max  # the corner mode has lambda dt = 1.6: variance 5x the continuum one
+    r = simulate(G, NMAX, linear=True, integrator="euler", dt=dt, time=16, realizations=16, seed=12,
+                 batch=16)
+    lam = G * r.classes.astype(float) ** 2
+    z = _zscores(r, 1.0 / (lam * (2 - lam * dt)))
+    assert np.all(np.abs(z) < 5), z
+    assert np.mean(z**2) < 3.0
+    zc = _zscores(r, 1.0 / (2 * lam))
+    assert abs(zc[-1]) > 20  # the test can tell the discrete from the continuum variance
+
+
+def test_blowup_names_a_safe_dt():
+    lam_max = G * (2 * NMAX**2) ** 2
+    with pytest.raises(BlowUpError, match="safe dt") as ei:
+        simulate(G, NMAX, linear=True, integrator="euler", dt=2.5 / lam_max, steps=4096,
+                 realizations=2, burn_in=0)
+    safe = float(re.search(r"safe dt is ([0-9.eE+-]+)", str(ei.value)).group(1))
+    assert safe * lam_max < 2  # linearly stable
+    r = simulate(G, NMAX, linear=True, integrator="euler", dt=safe, steps=4096, realizations=2,
+                 burn_in=0)
+    assert np.all(np.isfinite(r.class_variance))
+
+
+def test_nonfinite_is_detected():
+    model = FvKModel(G, NMAX)
+    st = ETD(model, 1e-3)
+    xi = np.zeros((1,) + model.lattice.shape, complex)
+    xi[0, 1, 1] = np.nan
+    st.step(xi, np.zeros_like(xi))
+    assert not np.isfinite(xi).all()  # and the ensemble loop turns this into BlowUpError
+
+
+def test_etd_single_step_is_exact_ou():
+    """One linear ETD step: mean e^{-lambda dt} xi, increment variance (1 - e^{-2 lambda dt})/(2 lambda)."""
+    model = FvKModel(2.0, 3, linear=True)
+    dt = 0.003
+    st = ETD(model, dt)
+    lam = model.rate
+    xi = np.ones((1,) + model.lattice.shape, complex)
+    w = np.ones_like(xi)
+    st.step(xi, w)
+    want = np.exp(-lam * dt) + np.sqrt(np.where(lam > 0, -np.expm1(-2 * lam * dt) / (2 * np.where(lam > 0, lam, 1)), dt))
+    assert np.allclose(xi[0], want, rtol=1e-14, atol=0)
+    assert abs(xi[0, 0, 0] - (1 + math.sqrt(dt))) < 1e-15  # zero mode: a random walk
+
+
+def test_paper_rules():
+    g, n = 0.5, 20
+    dt = Euler.default_dt(g, n)
+    assert dt < tau_min(g, n) <= 2 * dt and math.log2(dt) == int(math.log2(dt))
+    T = paper_duration(g)  # tau_max = 2/3 -> 4 x 1
+    assert T == 4.0
+    assert paper_duration(1.0) == 4.0  # tau_max = 1/2: the smallest power of 2 above is 1
+    assert paper_duration(5.0) == 1.0  # tau_max = 1/6 -> 1/4
+    s = build_spec(g, n, integrator="euler")
+    assert s["dt"] == dt and s["steps"] == math.ceil(T / dt)
+    assert pow2_below(1.0) == 0.5 and pow2_below(1.0, strict=False) == 1.0
+
+
+def test_bad_arguments():
+    for kw in (dict(g=-1.0, nmax=4), dict(g=1.0, nmax=0), dict(g=1.0, nmax=4, dt=0.0),
+               dict(g=1.0, nmax=4, realizations=0), dict(g=1.0, nmax=4, integrator="rk4"),
+               dict(g=1.0, nmax=4, dealias="none"), dict(g=0.0, nmax=4, linear=True),
+               dict(g=1.0, nmax=4, steps=10, time=1.0)):
+        with pytest.raises(ValueError):
+            build_spec(**kw)
+
+
+def test_richardson_removes_the_euler_bias():
+    """Linear euler: Gamma_stat(dt) = lambda (1 - lambda dt/2) exactly linear in dt, so the
+    extrapolation 2 G(dt/2) - G(dt) must give lambda = g|n|^4 (while plain euler at dt is off)."""
+    lam_max = G * (2 * NMAX**2) ** 2
+    dt = 1.2 / lam_max
+    r = simulate(G, NMAX, linear=True, integrator="euler", dt=dt, time=8, realizations=16,
+                 seed=13, batch=16, richardson=True)
+    lam = G * r.classes.astype(float) ** 2
+    z = (r.class_gamma_static - lam) / r.class_gamma_static_err
+    assert np.all(np.abs(z) < 5), z
+    zc = (r.extra["coarse"]["class_gamma_static"] - lam) / r.extra["coarse"]["class_gamma_static_err"]
+    assert abs(zc[-1]) > 10  # the coarse run alone is biased: the test can fail
+    assert r.dt == dt / 2

@@ -1,0 +1,340 @@
+"""The validation report (issues 7, 8): its numbers, its exact sampler, its cache and executors.
+
+Fast tests: the fit and averaging helpers against independent computations, the HMC sampler
+against the exact linear stationary state and against a finite-difference gradient, resume
+identity, a tiny end-to-end report whose files and numbers are checked (theory columns against
+an independent solve, sim/theory ratios against the CSV, the words against the table, HMC
+statics against the Langevin statics within their errors, the exact initial-slope identity),
+a cached rerun that runs no simulation and reproduces every number, a dask LocalCluster giving
+the same numbers as the process pool, and the CLI's bad-input handling.
+Slow: the --quick report itself.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import os
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from validation import report as REP
+from validation import report_hmc as H
+from validation import report_runs as RR
+from validation.ensemble import InlineExecutor
+from validation.lattice import Lattice
+from validation.report_theory import harmonic_means, sce_lines, to_compact
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+# ------------------------------------------------------------------------------------------
+def test_wls_recovers_exact_and_matches_analysis():
+    from sce.analysis import fit_cubic_quartic
+
+    n = np.arange(1, 21, dtype=float)
+    C, A = 1.3, -0.02
+    y = C * n**3 + A * n**4
+    c, a, ce, ae, chi = REP.wls_cubic_quartic(n, y, 0.01 * y)
+    assert abs(c - C) < 1e-10 and abs(a - A) < 1e-12 and chi < 1e-16
+    # with noise and relative weights: the same estimator as sce.analysis
+    rng = np.random.default_rng(3)
+    yn = y * (1 + 0.03 * rng.standard_normal(n.size))
+    c, a, *_ = REP.wls_cubic_quartic(n, yn, None)
+    f = fit_cubic_quartic(n, yn)
+    assert abs(c - f.C) < 1e-10 * abs(f.C) and abs(a - f.A) < 1e-10 * abs(f.C)
+    # propagated errors: against the spread over many noisy refits (statistical, 20% tolerance
+    # on a standard deviation estimated from 400 fits: its own s.e. is ~3.5%)
+    s = 0.02 * y
+    fits = np.array([REP.wls_cubic_quartic(n, y + s * rng.standard_normal(n.size), s)[:4] for _ in range(400)])
+    assert abs(fits[:, 0].std() / fits[0, 2] - 1) < 0.2
+    assert abs(fits[:, 1].std() / fits[0, 3] - 1) < 0.2
+
+
+def test_harmonic_means_against_direct_loop():
+    nmax, g = 5, 0.7
+    lat = Lattice(nmax)
+    rng = np.random.default_rng(1)
+    # any positive per-mode Γ with the lattice's Hermitian symmetry Γ_n = Γ_-n
+    full = {}
+    for nx in range(-nmax, nmax + 1):
+        for ny in range(-nmax, nmax + 1):
+            if (nx, ny) != (0, 0) and (-nx, -ny) not in full:
+                full[(nx, ny)] = g * (nx * nx + ny * ny) ** 2 + rng.uniform(0.5, 2.0)
+    for (nx, ny), v in list(full.items()):
+        full[(-nx, -ny)] = v
+    arr = np.full((2 * nmax + 1,) * 2, np.nan)
+    for (nx, ny), v in full.items():
+        arr[nx + nmax, ny + nmax] = v
+    comp = to_compact(arr, nmax)
+    assert comp[1, 0] == full[(1, 0)] and comp[-1, 3] == full[(-1, 3)] and comp[0, 0] == 0
+    sh, cl = harmonic_means(comp, nmax)
+    for k in range(1, nmax + 1):
+        vals = [v for (nx, ny), v in full.items() if round(math.hypot(nx, ny)) == k]
+        assert abs(sh[k - 1] - len(vals) / sum(1 / v for v in vals)) < 1e-12 * sh[k - 1]
+    for j, n2 in enumerate(lat.classes):
+        vals = [v for (nx, ny), v in full.items() if nx * nx + ny * ny == n2]
+        assert abs(cl[j] - len(vals) / sum(1 / v for v in vals)) < 1e-12 * cl[j]
+
+
+def test_sce_lines_match_solver_shells():
+    from sce.lattice import solve_lattice
+
+    th = sce_lines(0.3, 6)
+    sol = solve_lattice(0.3, 6)
+    assert np.allclose(th.shell_gamma, sol.shell, rtol=1e-12)  # independent shell averaging
+
+
+# ------------------------------------------------------------------------------------------
+def test_hmc_force_is_minus_gradient_of_energy(rng):
+    """dE along a Hermitian direction δ equals -Σ w Re(conj(F) δ) (NOTES.md convention)."""
+    lat, model, mass, v0 = H._setup(0.2, 4, "exact")
+    from validation.noise import gaussian_field
+
+    q = gaussian_field(rng, lat, v0)[None]
+    q[..., 0, 0] = 0
+    d = gaussian_field(rng, lat, v0)[None]
+    d[..., 0, 0] = 0
+    h = 1e-5
+    dE = (model.energy(q + h * d) - model.energy(q - h * d))[0] / (2 * h)
+    F = H._force(model, lat, q)
+    pred = -np.sum(lat.weight * (np.conj(F) * d).real)
+    assert abs(dE - pred) < 1e-7 * max(1.0, abs(pred))
+
+
+def test_hmc_linear_model_exact_variance():
+    """Linear model: ⟨|ξ_n|²⟩ = 1/(2g|n|⁴) exactly; per class z-scores from 16 chains."""
+    g, nmax = 1.0, 3
+    spec = dict(g=g, nmax=nmax, dealias="exact", linear=True, seed=5, realizations=16,
+                eps=0.3, nleap=5, burn_in=10)
+    states = [H.run_chain(spec, H.init_chain(spec, r), 210) for r in range(16)]
+    out = H.summarize_chains(spec, states)
+    lat = Lattice(nmax)
+    exact = g * lat.classes.astype(float) ** 2
+    z = (out["class_gamma_static"] - exact) / out["class_gamma_static_err"]
+    assert np.all(np.abs(z) < 4.5), z
+    assert np.mean(z**2) < 2.5
+    assert 0.5 < out["acceptance"] <= 1.0
+
+
+def test_hmc_resume_is_identical(tmp_path):
+    run = RR.hmc_run(0.5, 3, trajectories=60, burn_in=5, realizations=3, seed=9, eps=0.25, nleap=4)
+    key = RR.run_key(run)
+    ex = InlineExecutor()
+    a, b = str(tmp_path / "a"), str(tmp_path / "b")
+    for dd in (a, b):
+        os.makedirs(dd)
+    board = RR.ProgressBoard([run], [key], a, enabled=False)
+    assert RR._drive_hmc(run, key, a, ex, board, segment=20, stop_after=2) is None
+    assert os.path.isdir(os.path.join(a, key + ".ckpt"))
+    RR._drive_hmc(run, key, a, ex, board, segment=20)
+    RR._drive_hmc(run, key, b, ex, RR.ProgressBoard([run], [key], b, enabled=False), segment=20)
+    ra, rb = RR.load_result(os.path.join(a, key + ".npz")), RR.load_result(os.path.join(b, key + ".npz"))
+    for f in ("shell_gamma_static", "class_gamma_static", "mode_variance", "acceptance"):
+        assert np.array_equal(getattr(ra, f), getattr(rb, f))
+
+
+# ------------------------------------------------------------------------------------------
+PM = re.compile(r"(-?[0-9.]+(?:e-?\d+)?) ± ([0-9.]+(?:e-?\d+)?)")
+
+
+def _table_rows(md, header_start):
+    lines = md.splitlines()
+    i = next(i for i, ln in enumerate(lines) if ln.startswith(header_start))
+    rows = []
+    for ln in lines[i + 2:]:
+        if not ln.startswith("|"):
+            break
+        rows.append([c.strip() for c in ln.strip("|").split("|")])
+    return rows
+
+
+def _csv(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def tiny_report(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("report"))
+    REP.build_report(out, (0.5, 5.0), 4, tiny=True, workers=2, progress=False, argv=["--tiny"])
+    return out
+
+
+def test_tiny_report_files(tiny_report):
+    names = ["report.md", "table_statics.csv", "table_dynamics.csv", "runs.csv"] + [
+        f"fig{i}_{s}.png" for i, s in enumerate(
+            ["static", "correlation", "gamma_dyn", "quasilinearity", "fit_parameters", "accuracy"], 1)]
+    for nm in names:
+        assert os.path.getsize(os.path.join(tiny_report, nm)) > 100, nm
+    for nm in names[4:]:
+        with open(os.path.join(tiny_report, nm), "rb") as fh:
+            assert fh.read(8) == PNG
+        assert os.path.getsize(os.path.join(tiny_report, nm)) < 400_000
+    md = open(os.path.join(tiny_report, "report.md")).read()
+    for sec in ["## 1.", "## 2.", "## 3.", "## 4.", "## 5.", "## 6.", "## 7.", "## 8."]:
+        assert sec in md
+    for nm in names[4:]:
+        assert f"]({nm})" in md
+
+
+def test_tiny_report_statics_numbers(tiny_report):
+    from sce.lattice import solve_lattice
+
+    md = open(os.path.join(tiny_report, "report.md")).read()
+    rows = _csv(os.path.join(tiny_report, "table_statics.csv"))
+    assert len(rows) == 2 * 4
+    for g in (0.5, 5.0):
+        sol = solve_lattice(g, 4)  # independent: the solver's own shell averages
+        rs = [r for r in rows if float(r["g"]) == g]
+        gs = np.array([float(r["gamma_stat"]) for r in rs])
+        ge = np.array([float(r["gamma_stat_err"]) for r in rs])
+        gsce = np.array([float(r["gamma_SCE"]) for r in rs])
+        ratio = np.array([float(r["ratio_SCE"]) for r in rs])
+        assert np.all(np.isfinite(ge)) and np.all(ge > 0)
+        assert np.allclose(gsce, sol.shell, rtol=1e-9)
+        assert np.allclose(ratio, gs / gsce, rtol=1e-12)
+        assert ge[0] / gs[0] < 0.05  # the issue's bar for Γ_stat at n = 1
+    # the §6 markdown table parses and agrees with the CSV
+    tab = _table_rows(md, "| g | shell n | Γ_stat (sim)")
+    assert tab
+    for r in tab:
+        g, k = float(r[0]), int(r[1])
+        m = PM.fullmatch(r[4])
+        assert m, r
+        val, err = float(m.group(1)), float(m.group(2))
+        assert math.isfinite(err) and err > 0
+        c = next(x for x in rows if float(x["g"]) == g and int(x["n"]) == k)
+        dec = len(m.group(1).split(".")[1]) if "." in m.group(1) else 0
+        assert abs(val - float(c["ratio_SCE"])) <= 0.5001 * 10.0**-dec  # printed rounding only
+        assert abs(err - float(c["ratio_SCE_err"])) <= 0.5001 * 10.0**-dec
+    # the words are generated from the numbers: the shell-1 sentence at g = 0.5
+    r1 = next(x for x in rows if float(x["g"]) == 0.5 and int(x["n"]) == 1)
+    rat, e = float(r1["ratio_SCE"]), float(r1["ratio_SCE_err"])
+    m = re.search(r"\*\*g = 0\.5\*\*.*?the SCE (overestimates|underestimates|agrees)", md)
+    assert m
+    if m.group(1) != "agrees":
+        m2 = re.search(r"\*\*g = 0\.5\*\*.*?the SCE \w+ Γ_stat at shell 1 by ([0-9.]+) ± ([0-9.]+) %", md)
+        assert abs(float(m2.group(1)) - 100 * abs(1 / rat - 1)) < 0.06 * 100 * abs(1 / rat - 1) + 0.05
+        assert (m.group(1) == "overestimates") == (rat < 1)
+        assert abs(rat - 1) > 2 * e
+
+
+def test_tiny_report_langevin_agrees_with_hmc_and_initial_slope(tiny_report):
+    """Two samplers of one equilibrium: Langevin Γ_stat vs exact HMC at g = 0.5 (dt bias
+    below the errors here), and the exact identity −Ċ(0⁺) = Γ_stat where Γ dt <= 0.05."""
+    rows = [r for r in _csv(os.path.join(tiny_report, "table_statics.csv")) if float(r["g"]) == 0.5]
+    a = np.array([float(r["gamma_stat"]) for r in rows])
+    ae = np.array([float(r["gamma_stat_err"]) for r in rows])
+    b = np.array([float(r["gamma_stat_langevin"]) for r in rows])
+    be = np.array([float(r["gamma_stat_langevin_err"]) for r in rows])
+    z = (a - b) / np.hypot(ae, be)
+    assert np.all(np.abs(z) < 4), z
+    dyn = [r for r in _csv(os.path.join(tiny_report, "table_dynamics.csv")) if float(r["g"]) == 0.5]
+    dt = float(next(r for r in _csv(os.path.join(tiny_report, "runs.csv"))
+                    if r["kind"] == "langevin" and float(r["g"]) == 0.5)["dt"])
+    zs = []
+    for r in dyn:
+        gi, gie, gs = float(r["gamma_initial"]), float(r["gamma_initial_err"]), float(r["gamma_stat"])
+        if gs * dt <= REP.QI_MAX_GDT and gie > 0:
+            zs.append((gi - gs) / math.hypot(gie, float(r["gamma_stat_err"])))
+    assert len(zs) >= 3
+    assert np.all(np.abs(zs) < 4), zs
+
+
+def test_tiny_report_runs_table(tiny_report):
+    import sce
+
+    rows = _csv(os.path.join(tiny_report, "runs.csv"))
+    assert [r["kind"] for r in rows] == ["langevin", "hmc", "langevin", "hmc"]
+    for r in rows:
+        assert r["version"] == sce.__version__ and float(r["wall_seconds"]) > 0
+        assert int(r["realizations"]) == 4 and r["dealias"] == "exact"
+    md = open(os.path.join(tiny_report, "report.md")).read()
+    for r in rows:
+        assert r["key"] in md
+
+
+def test_cached_rerun_runs_nothing_and_is_identical(tiny_report, monkeypatch):
+    before = {nm: open(os.path.join(tiny_report, nm)).read()
+              for nm in ("table_statics.csv", "table_dynamics.csv", "runs.csv", "report.md")}
+
+    def boom(*a, **k):
+        raise AssertionError("a cached report must not simulate")
+
+    monkeypatch.setattr(RR, "_drive_langevin", boom)
+    monkeypatch.setattr(RR, "_drive_hmc", boom)
+    REP.build_report(tiny_report, (0.5, 5.0), 4, tiny=True, workers=1, progress=False, argv=["--tiny"])
+    for nm, txt in before.items():
+        new = open(os.path.join(tiny_report, nm)).read()
+        if nm == "report.md":  # only the generation line (date, wall time) may differ
+            txt, new = ("\n".join(x.splitlines()[3:]) for x in (txt, new))
+        assert new == txt, nm
+
+
+def test_dask_localcluster_same_numbers(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    runs = [RR.langevin_run(0.5, 3, time=0.3, burn_in=0.1, realizations=3, seed=4, max_lag=0.1),
+            RR.hmc_run(0.5, 3, trajectories=30, burn_in=5, realizations=3, seed=5)]
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(2) as ex:
+        a = RR.execute(runs, str(tmp_path / "pool"), ex, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cl, distributed.Client(cl) as client:
+        client.run(lambda p=ROOT: sys.path.insert(0, p))
+        b = RR.execute(runs, str(tmp_path / "dask"), client.get_executor(), progress=False)
+    import json
+
+    skip = {"wall_seconds", "elapsed_seconds"}  # timings
+    for k in a:
+        ra, rb = vars(a[k][0]), vars(b[k][0])
+        assert ra.keys() == rb.keys()
+        for f in ra:
+            if f in skip:
+                continue
+            x, y = ra[f], rb[f]
+            if f == "summary_json":
+                x, y = json.loads(x), json.loads(y)
+                x.pop("wall_seconds"), y.pop("wall_seconds")
+                assert x == y
+            else:
+                assert np.array_equal(np.asarray(x), np.asarray(y),
+                                      equal_nan=np.asarray(x).dtype.kind in "fc"), f
+
+
+@pytest.mark.parametrize("args", [["--g", "abc"], ["--g", "-1"], ["--nmax", "1"], ["--workers", "0"]])
+def test_cli_bad_input(tmp_path, args):
+    p = subprocess.run([sys.executable, "-m", "validation.report", "--out", str(tmp_path / "x"), *args],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2
+    assert len(p.stderr.strip().splitlines()) == 1 and "error" in p.stderr
+
+
+@pytest.mark.slow
+def test_quick_report(tmp_path):
+    """The --quick report (~1-2 min on two cores): files and numbers."""
+    out = str(tmp_path / "q")
+    p = subprocess.run([sys.executable, "-m", "validation.report", "--quick", "--out", out, "--no-progress"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr
+    rows = _csv(os.path.join(out, "table_statics.csv"))
+    assert {float(r["g"]) for r in rows} == set(REP.QUICK_G)
+    for r in rows:
+        if int(r["n"]) == 1:
+            assert 0 < float(r["gamma_stat_err"]) < 0.05 * float(r["gamma_stat"])
+    md = open(os.path.join(out, "report.md")).read()
+    for g in REP.QUICK_G:
+        assert f"**g = {g:g}**" in md
+
+
+def test_scheduler_without_dask_is_one_line_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import now raises ImportError
+    rc = REP.main(["--out", str(tmp_path / "x"), "--tiny", "--nmax", "3", "--g", "1",
+                   "--scheduler", "tcp://127.0.0.1:1", "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "dask" in err

@@ -1,0 +1,157 @@
+"""Time steppers for eq:langevin equ nondim, in a registry `INTEGRATORS` ('euler', 'etd').
+
+Both advance a batch xi of shape (B, 2n+1, n+1) by one step given unit noise w of the same
+shape (validation.noise: E|w_n|^2 = 1, Hermitian, w_0 real).
+
+euler -- forward Euler-Maruyama, the paper's forward iteration (sec:simulations):
+    xi <- xi + dt (-g|n|^4 xi + N(xi)) + sqrt(dt) w.
+    Default dt (paper): the largest power of 2 strictly below tau_min = 4/(nmax^3 (1 + 4 g nmax))
+    (eq: tau min). Linear discrete-time stationary variance: 1/(lambda (2 - lambda dt)), lambda = g|n|^4.
+    NOTE: at large g nmax the corner modes |n|^2 = 2 nmax^2 have lambda tau_min -> 4 > 2, so the
+    paper's rule is linearly unstable there (e.g. g = 5, nmax = 20: lambda dt = 3.05); the
+    blow-up check catches it and names a safe dt.
+
+etd (default) -- exponential time differencing (ETD1) with a diagonal linear operator
+Lambda_n integrated exactly, including the exact Ornstein-Uhlenbeck noise increment:
+    xi <- e^{-Lambda dt} xi + (1 - e^{-Lambda dt})/Lambda * R(xi) + sqrt((1 - e^{-2 Lambda dt})/(2 Lambda)) w,
+    R(xi) = N(xi) - (g|n|^4 - Lambda_n) xi  (explicit).
+    operator='bare': Lambda_n = g|n|^4 (NOTES.md ETD1). operator='sce' (default for nonlinear runs):
+    Lambda_n = Gamma_n of the discrete SCE equation on the same lattice (eq:disc integ eq,
+    `validation.sce_lattice`), which absorbs the mean nonlinear stiffness, so that only the
+    fluctuating part of the FvK force is explicit; this cuts the O(dt) bias of ETD1 (see
+    benchmarks/dt_bias.py). Any Lambda gives a consistent scheme (same dt -> 0 limit); the
+    zero mode has Lambda_0 = 0 (a random walk, eq: zeroth mode equ).
+    Default dt rule: the largest power of 2 <= C_ETD / Gamma_nl, Gamma_nl = max_n (Gamma_SCE,n - g|n|^4)
+    the largest nonlinear (explicit) rate on the lattice, C_ETD = 0.1 for operator='sce'
+    (C_ETD_BARE = 0.01 for 'bare'). Evidence, benchmarks/dt_bias.py (dt vs dt/2, nmax = 20,
+    R = 4, T = 0.5 after 0.25 burn-in, 20 shells): chi2/K of the shell differences over their
+    errors 0.74, 1.03, 1.11 at g = 5, 1, 0.5 (no bias visible; relative resolution ~1e-3 at
+    high shells), but 2.22 with a common sign at g = 0.1 (a +0.14% mean bias of shells >= 10,
+    ~1-2 sigma of such short runs): for long runs at g <= 0.1 halve dt or extrapolate.
+    At g = 0.5, nmax = 8 the 'sce' operator gives shell 8 Gamma_stat 2119.7, 2116.5,
+    2118.5 (+-2.5) at dt = 4e-4, 2e-4, 1e-4, where 'bare' gives 2086.4, 2099.3, 2109.8 (the
+    NOTES.md O(dt) bias). For --linear runs the scheme is exact for any dt (rule: 4 g nmax^4).
+    Dynamics need more: a mode's C(t) is resolved only if Gamma_n dt << 1, so Gamma_dynamic
+    of the fastest shells is nan (fewer than 3 lags in the fit window) unless dt is reduced.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .model import FvKModel
+
+# etd default dt = largest power of 2 <= C_ETD / Gamma_max (see module docstring, dt_bias.py)
+C_ETD = 0.1       # operator='sce' (default)
+C_ETD_BARE = 0.01  # operator='bare': its O(dt) bias is ~25x larger (NOTES.md numbers)
+
+
+class BlowUpError(RuntimeError):
+    """The integration diverged (non-finite value or growth past the bound)."""
+
+
+def pow2_below(x: float, strict: bool = True) -> float:
+    """Largest power of 2 strictly below x (or <= x if not strict)."""
+    k = math.floor(math.log2(x))
+    if strict and 2.0**k >= x:
+        k -= 1
+    return 2.0**k
+
+
+def tau_min(g: float, nmax: int) -> float:
+    """eq: tau min: 4 / (nmax^3 (1 + 4 g nmax))."""
+    return 4.0 / (nmax**3 * (1.0 + 4.0 * g * nmax))
+
+
+def tau_max(g: float) -> float:
+    """sec:simulations: tau_max ~ 1/Gamma_1 ~ 1/(1 + g)."""
+    return 1.0 / (1.0 + g)
+
+
+def paper_duration(g: float) -> float:
+    """sec:simulations: T = 4 x the smallest power of 2 above tau_max."""
+    t = tau_max(g)
+    k = math.ceil(math.log2(t))
+    if 2.0**k <= t:
+        k += 1
+    return 4.0 * 2.0**k
+
+
+class Euler:
+    name = "euler"
+
+    def __init__(self, model: FvKModel, dt: float):
+        self.model, self.dt = model, float(dt)
+        self.sqdt = math.sqrt(self.dt)
+
+    @staticmethod
+    def default_dt(g, nmax, gamma_max=None):
+        return pow2_below(tau_min(g, nmax))
+
+    def step(self, xi, w):
+        f = self.model.drift(xi)
+        f *= self.dt
+        xi += f
+        w *= self.sqdt
+        xi += w
+        return xi
+
+    def stationary_variance_linear(self):
+        """Exact discrete-time variance of the linear scheme: 1/(lambda (2 - lambda dt))."""
+        lam = self.model.rate
+        with np.errstate(divide="ignore"):
+            return 1.0 / (lam * (2.0 - lam * self.dt))
+
+    def safe_dt(self, gamma_max):
+        # linear stability of the corner mode plus the nonlinear rate, with a margin
+        lam = self.model.g * 4.0 * self.model.nmax**4 + gamma_max
+        return pow2_below(0.5 / lam)
+
+
+class ETD:
+    name = "etd"
+
+    def __init__(self, model: FvKModel, dt: float, operator=None):
+        self.model, self.dt = model, float(dt)
+        lam = model.rate if operator is None else np.asarray(operator, float)
+        self.Lambda = lam
+        x = lam * self.dt
+        self.E1 = np.exp(-x)
+        # (1 - e^{-x})/Lambda and sqrt((1 - e^{-2x})/(2 Lambda)), with their Lambda -> 0 limits
+        with np.errstate(divide="ignore", invalid="ignore"):
+            phi = np.where(lam > 0, -np.expm1(-x) / lam, self.dt)
+            s2 = np.where(lam > 0, -np.expm1(-2 * x) / (2 * lam), self.dt)
+        self.phi1 = phi
+        self.sigma = np.sqrt(s2)
+        self.shift = lam - model.rate  # R = N + (Lambda - g|n|^4) xi
+        self.has_shift = bool(np.any(self.shift != 0))
+
+    @staticmethod
+    def default_dt(g, nmax, gamma_max, operator="sce"):
+        """Largest power of 2 <= C / gamma_max, gamma_max = max_n (Gamma_SCE,n - g|n|^4) (the
+        explicit, nonlinear rate; 4 g nmax^4 for --linear, where the step is exact anyway)."""
+        c = C_ETD if operator == "sce" else C_ETD_BARE
+        return pow2_below(c / gamma_max, strict=False)
+
+    def step(self, xi, w):
+        r = self.model.nonlinear(xi)
+        if self.has_shift:
+            r += self.shift * xi
+        r *= self.phi1
+        xi *= self.E1
+        xi += r
+        w *= self.sigma
+        xi += w
+        return xi
+
+    def stationary_variance_linear(self):
+        """The linear ETD step is exact: 1/(2 g|n|^4)."""
+        with np.errstate(divide="ignore"):
+            return 1.0 / (2.0 * self.model.rate)
+
+    def safe_dt(self, gamma_max):
+        return pow2_below(0.5 * C_ETD / gamma_max, strict=False)
+
+
+INTEGRATORS = {"euler": Euler, "etd": ETD}

@@ -1,0 +1,146 @@
+"""The simulated mode lattice |n_x|, |n_y| <= nmax in a compact rfft layout.
+
+The state of a realization is a complex array of shape ``(2*nmax+1, nmax+1)``: rows are
+n_x = 0, 1, ..., nmax, -nmax, ..., -1 (FFT order), columns n_y = 0, ..., nmax. This is
+exactly the ``rfft2(norm="forward")`` layout of a (2 nmax+1)^2 grid, so a stored mode
+with n_y > 0 stands for itself and its mirror -n (weight 2 in full-plane averages), and
+the n_y = 0 column holds both n and -n (weight 1 each, and they must be conjugate:
+xi_{-n} = conj(xi_n), the field is real; eq:langevin equ nondim).
+
+Shells (NOTES.md): shell k = modes with round(|n|) = k over the full plane, k = 1..nmax
+(corner modes with round(|n|) > nmax belong to no shell). Classes: modes sharing the exact
+integer |n|^2 (they share Gamma up to lattice anisotropy).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Lattice:
+    """Wavenumbers, masks, weights, shells and |n|^2 classes of the compact layout."""
+
+    nmax: int
+
+    def __post_init__(self):
+        if int(self.nmax) != self.nmax or self.nmax < 1:
+            raise ValueError(f"nmax must be an integer >= 1, got {self.nmax!r}")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (2 * self.nmax + 1, self.nmax + 1)
+
+    @cached_property
+    def kx(self) -> np.ndarray:
+        """n_x of each row, broadcastable (2n+1, 1)."""
+        n = self.nmax
+        return np.fft.fftfreq(2 * n + 1, 1.0 / (2 * n + 1)).astype(np.float64)[:, None]
+
+    @cached_property
+    def ky(self) -> np.ndarray:
+        """n_y of each column, broadcastable (1, n+1)."""
+        return np.arange(self.nmax + 1, dtype=np.float64)[None, :]
+
+    @cached_property
+    def n2(self) -> np.ndarray:
+        """|n|^2 (exact integers stored as float64), shape (2n+1, n+1)."""
+        return self.kx**2 + self.ky**2
+
+    @cached_property
+    def n4(self) -> np.ndarray:
+        return self.n2**2
+
+    @cached_property
+    def weight(self) -> np.ndarray:
+        """Full-plane weight of each stored mode: 2 for n_y > 0, 1 for n_y = 0, 0 for n = 0."""
+        w = np.where(self.ky > 0, 2.0, 1.0) * np.ones(self.shape)
+        w[0, 0] = 0.0
+        return w
+
+    @cached_property
+    def mirror_rows(self) -> np.ndarray:
+        """Row index of -n_x for each row (for the Hermitian n_y = 0 column)."""
+        m = 2 * self.nmax + 1
+        return (-np.arange(m)) % m
+
+    @cached_property
+    def nonzero(self) -> np.ndarray:
+        """Boolean mask of the modes n != 0."""
+        msk = np.ones(self.shape, bool)
+        msk[0, 0] = False
+        return msk
+
+    # --- shells: round(|n|) = k -------------------------------------------------------
+    @cached_property
+    def shell_index(self) -> np.ndarray:
+        """Shell k of each stored mode (0 for n = 0 and for corner modes with k > nmax)."""
+        k = np.rint(np.sqrt(self.n2)).astype(int)
+        k[k > self.nmax] = 0
+        k[0, 0] = 0
+        return k
+
+    @cached_property
+    def shells(self) -> np.ndarray:
+        return np.arange(1, self.nmax + 1)
+
+    @cached_property
+    def shell_matrix(self) -> np.ndarray:
+        """(nshells, nmodes) matrix of normalised full-plane weights: row k averages shell k."""
+        return self._average_matrix(self.shell_index.ravel(), self.shells)
+
+    # --- exact |n|^2 classes ------------------------------------------------------------
+    @cached_property
+    def classes(self) -> np.ndarray:
+        """Distinct |n|^2 > 0 on the lattice, ascending (int)."""
+        return np.unique(self.n2[self.nonzero]).astype(int)
+
+    @cached_property
+    def class_matrix(self) -> np.ndarray:
+        """(nclasses, nmodes) matrix of normalised weights: row c averages class c."""
+        idx = self.n2.astype(int).ravel().copy()
+        idx[0] = 0
+        return self._average_matrix(idx, self.classes)
+
+    @cached_property
+    def class_shell(self) -> np.ndarray:
+        """round(sqrt(|n|^2)) of each class (its shell; may exceed nmax for corners)."""
+        return np.rint(np.sqrt(self.classes)).astype(int)
+
+    def _average_matrix(self, labels: np.ndarray, values: np.ndarray) -> np.ndarray:
+        w = self.weight.ravel()
+        a = (labels[None, :] == values[:, None]) * w[None, :]
+        return a / a.sum(axis=1, keepdims=True)
+
+    def shell_counts(self) -> np.ndarray:
+        """Number of full-plane modes in each shell."""
+        w = self.weight.ravel()
+        return np.array([w[self.shell_index.ravel() == k].sum() for k in self.shells])
+
+    # --- Hermitian symmetry -------------------------------------------------------------
+    def hermitian_defect(self, xi: np.ndarray) -> float:
+        """max |xi_{-n} - conj(xi_n)| over the n_y = 0 column, and |Im xi_0|."""
+        col = xi[..., :, 0]
+        d = np.abs(col[..., self.mirror_rows] - np.conj(col))
+        return float(d.max())
+
+    def symmetrize(self, xi: np.ndarray) -> np.ndarray:
+        """Impose xi_{-n} = conj(xi_n) on the n_y = 0 column in place (rows n_x < 0 follow n_x > 0)."""
+        n = self.nmax
+        col = xi[..., :, 0]
+        col[..., n + 1:] = np.conj(col[..., 1:n + 1][..., ::-1])
+        col[..., 0] = col[..., 0].real
+        return xi
+
+    def full_plane(self, xi: np.ndarray) -> dict:
+        """Map {(nx, ny): xi_n} over the full plane (for direct-sum tests; small nmax only)."""
+        n = self.nmax
+        out = {}
+        for r in range(2 * n + 1):
+            nx = int(self.kx[r, 0])
+            for c in range(n + 1):
+                out[(nx, c)] = xi[r, c]
+                out[(-nx, -c)] = np.conj(xi[r, c])
+        return out

@@ -1,0 +1,205 @@
+"""Online measurements: variances, a multiple-tau correlator, and the derived Gamma's.
+
+Everything is accumulated while stepping (no stored trajectories). Per realization r and
+stored mode n (compact layout, zero mode excluded from all averages):
+
+* <|xi_n|^2>: time average over the samples after burn-in.
+* C_n(t) = <xi_n(0) xi_{-n}(t)> / <|xi_n|^2> (real part; the imaginary part vanishes in
+  equilibrium) from a multiple-tau correlator with decimation: level 0 holds every sample
+  (lags 0..p-1 samples), level l holds every 2^l-th sample and contributes lags
+  p/2..p-1 in units of 2^l samples (log-spaced lags, memory O(p log T)). Decimation, not
+  block averaging, so no smoothing bias at the coarse levels. Each mode is normalised by its
+  own lag-0 value, then averaged with the full-plane weights per exact |n|^2 class and per
+  shell (round|n| = k). A shell mixes different Gamma's (NOTES.md): its C is a sum of
+  exponentials, so prefer the class values.
+
+Derived (function `summarize`), errors from the R independent realizations:
+* gamma_static = 1/(2 <|xi|^2>) (eq:Gamma static) per shell / class: the mean over modes of
+  the variance, then the reciprocal (the SCE prediction for it is the harmonic mean of
+  Gamma_n); standard error by propagation of the realization-to-realization s.e.
+* gamma_dynamic: least-squares fit of ln C(t) = a - Gamma t over the STATED window
+  fit_window[0]/gamma_static <= t <= fit_window[1]/gamma_static (default (0, 2): C from 1
+  to about e^-2), each lag weighted by its spacing so the fit is uniform in t despite the
+  log-spaced lags; error by jackknife over realizations.
+* gamma_initial = -dC/dt(0+) from the one-sided 3-point formula applied to ln C on lags 0, 1, 2
+  samples: (4 ln C(dt_s) - ln C(2 dt_s)) / (2 dt_s) (C(0) = 1), jackknife error; nan where
+  C(2 dt_s) < 1/e (the decay is not resolved by the time step: reduce dt).
+
+  The identity it tests (overdamped equilibrium dynamics, any nonlinearity). With
+  d xi_n = D_n dt + dW_n, D_n = -dE/d conj(xi_n), E|dW_n|^2 = dt, the stationary density is
+  P ~ exp(-2E) (NOTES.md). Ito: d/dt <conj(xi_n(0)) xi_n(t)> at 0+ = <conj(xi_n) D_n>
+  = 1/2 <conj(xi_n) d ln P / d conj(xi_n)> = 1/2 int conj(xi_n) dP/d conj(xi_n)
+  = -1/2 int P d conj(xi_n)/d conj(xi_n) = -1/2  (by parts in Re, Im of xi_n, with
+  d/d conj(xi) = (d/dRe + i d/dIm)/2 so d conj(xi)/d conj(xi) = 1). Dividing by <|xi_n|^2>:
+  -dC_n/dt(0+) = 1/(2 <|xi_n|^2>) = Gamma_stat,n exactly. (For the lead: this belongs in
+  derivations/ as an extra claim; that directory is not this module's.) The simulation
+  reproduces it within its statistical and O(dt) error (tests/test_validation_measure.py).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class MultiTau:
+    """Decimating multiple-tau correlator of a batch of complex signals x (B, m).
+
+    Each level keeps a doubled ring buffer (every value written at pos and pos + p) of the
+    real/imag pairs, so the last p values are one contiguous reversed slice: one multiply into
+    a preallocated temporary per level update, no gathers.
+    """
+
+    def __init__(self, levels: int, p: int, shape: tuple, state: dict | None = None):
+        if p % 2:
+            raise ValueError("p must be even")
+        self.levels, self.p = int(levels), int(p)
+        if state is None:
+            self.buf = np.zeros((levels, 2 * p) + tuple(shape) + (2,), np.float64)
+            self.acc = np.zeros((levels, p) + tuple(shape), np.float64)
+            self.cnt = np.zeros((levels, p), np.int64)
+            self.nfill = np.zeros(levels, np.int64)
+            self.pos = np.zeros(levels, np.int64)
+            self.s = 0
+        else:
+            for k in ("buf", "acc", "cnt", "nfill", "pos"):
+                setattr(self, k, state[k])
+            self.s = int(state["s"])
+        self._tmp = np.empty((p,) + self.buf.shape[2:], np.float64)
+
+    def state(self) -> dict:
+        return dict(buf=self.buf, acc=self.acc, cnt=self.cnt, nfill=self.nfill, pos=self.pos,
+                    s=np.int64(self.s))
+
+    def add(self, x: np.ndarray):
+        """Add one sample x (complex, shape `shape`)."""
+        p, s = self.p, self.s
+        xf = x.view(np.float64).reshape(x.shape + (2,)) if x.dtype == np.complex128 else x
+        for lev in range(self.levels):
+            if s % (1 << lev):
+                break
+            pos = (int(self.pos[lev]) + 1) % p
+            self.pos[lev] = pos
+            b = self.buf[lev]
+            b[pos] = xf
+            b[pos + p] = xf
+            nf = min(int(self.nfill[lev]) + 1, p)
+            self.nfill[lev] = nf
+            j0 = 0 if lev == 0 else p // 2
+            if nf > j0:
+                # h[j] = the value j samples (of this level) ago, j = 0..p-1
+                h = b[pos + 1:pos + p + 1][::-1]
+                t = self._tmp[: nf - j0]
+                np.multiply(h[j0:nf], xf, out=t)
+                a = self.acc[lev, j0:nf]
+                a += t[..., 0]
+                a += t[..., 1]  # Re(conj(h) x) = h_r x_r + h_i x_i
+                self.cnt[lev, j0:nf] += 1
+        self.s = s + 1
+
+    def lags(self) -> np.ndarray:
+        """Lag of every (level, j) entry in samples, flattened like `flat`."""
+        p = self.p
+        out = [np.arange(p)]
+        for lev in range(1, self.levels):
+            out.append(np.arange(p // 2, p) << lev)
+        return np.concatenate(out)
+
+    def flat(self, a: np.ndarray) -> np.ndarray:
+        """Flatten (levels, p, ...) to (nlags, ...) keeping only each level's own lags."""
+        p = self.p
+        parts = [a[0]] + [a[lev, p // 2:] for lev in range(1, self.levels)]
+        return np.concatenate(parts, axis=0)
+
+
+def levels_for(max_lag_samples: int, p: int = 16) -> int:
+    """Number of levels so that the largest lag reaches max_lag_samples."""
+    lev = 1
+    while (p - 1) << (lev - 1) < max_lag_samples:
+        lev += 1
+    return lev
+
+
+def _wls_slope(t, y, w):
+    """Weighted LS slope of y(t) per column: t (L,), y and w (..., L, K)."""
+    sw = w.sum(-2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tb = (w * t[:, None]).sum(-2) / sw
+        yb = (w * y).sum(-2) / sw
+        dt = t[:, None] - tb[..., None, :]
+        num = (w * dt * (y - yb[..., None, :])).sum(-2)
+        den = (w * dt * dt).sum(-2)
+        return num / den
+
+
+def fit_gamma(t, C, gamma_ref, window):
+    """-slope of ln C over window[0]/gamma_ref <= t <= window[1]/gamma_ref, uniform in t.
+
+    t (L,), C (..., L, K), gamma_ref (K,). Needs >= 3 lags with C > 0 in the window, else nan.
+    """
+    t = np.asarray(t, float)
+    # spacing weights (half distance to neighbours): a fit uniform in t
+    sp = np.empty_like(t)
+    sp[1:-1] = 0.5 * (t[2:] - t[:-2])
+    sp[0] = 0.5 * (t[1] - t[0])
+    sp[-1] = t[-1] - t[-2]
+    lo, hi = window[0] / gamma_ref, window[1] / gamma_ref
+    inwin = (t[:, None] >= lo[None, :] * (1 - 1e-12)) & (t[:, None] <= hi[None, :] * (1 + 1e-12))
+    pos = C > 0
+    w = np.where(inwin & pos, sp[:, None], 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y = np.where(pos, np.log(np.where(pos, C, 1.0)), 0.0)
+        gam = -_wls_slope(t, y, w)
+    enough = (w > 0).sum(-2) >= 3
+    return np.where(enough, gam, np.nan)
+
+
+def initial_rate(dts, C):
+    """-dC/dt(0+) = -d ln C/dt(0+) (C(0) = 1) by the one-sided 3-point formula on ln C at lags
+    0, dts, 2 dts: (4 ln C(dts) - ln C(2 dts)) / (2 dts) - exact for one exponential, so the
+    discretisation error is O(dts) times the curvature of ln C only. C (..., L, K)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        l0 = np.log(C[..., 0, :])
+        r = -(-3.0 * l0 + 4.0 * np.log(C[..., 1, :]) - np.log(C[..., 2, :])) / (2.0 * dts)
+    # unresolved when the decay over 2 samples exceeds 1 e-fold (Gamma dt > 1/2): nan
+    return np.where(C[..., 2, :] > np.exp(-1.0), r, np.nan)
+
+
+def _jackknife(per_real, func):
+    """Estimate func(mean) and its jackknife s.e. over the leading (realization) axis."""
+    R = per_real.shape[0]
+    tot = per_real.sum(0)
+    est = func(tot / R)
+    if R < 2:
+        return est, np.full_like(est, np.nan)
+    loo = (tot[None] - per_real) / (R - 1)
+    vals = func(loo)
+    err = np.sqrt((R - 1) / R * np.nansum((vals - vals.mean(0)) ** 2, axis=0))
+    return est, err
+
+
+def summarize(lattice, var_real, C_class_real, C_shell_real, lag_t, dts, fit_window=(0.0, 2.0)):
+    """Per-shell and per-class statics and dynamics from per-realization arrays.
+
+    var_real (R, nmodes) time-averaged |xi_n|^2; C_*_real (R, nlags, K) normalised correlations.
+    Returns a dict of arrays (see validation.SimulationResult).
+    """
+    R = var_real.shape[0]
+    out = {}
+    for name, mat, Creal in (("shell", lattice.shell_matrix, C_shell_real),
+                             ("class", lattice.class_matrix, C_class_real)):
+        v = var_real @ mat.T  # (R, K)
+        vm = v.mean(0)
+        se = v.std(0, ddof=1) / np.sqrt(R) if R > 1 else np.full_like(vm, np.nan)
+        gs = 1.0 / (2.0 * vm)
+        out[f"{name}_variance"] = vm
+        out[f"{name}_variance_err"] = se
+        out[f"{name}_gamma_static"] = gs
+        out[f"{name}_gamma_static_err"] = se / (2.0 * vm**2)
+        gd, gde = _jackknife(Creal, lambda c: fit_gamma(lag_t, c, gs, fit_window))
+        out[f"{name}_gamma_dynamic"] = gd
+        out[f"{name}_gamma_dynamic_err"] = gde
+        gi, gie = _jackknife(Creal, lambda c: initial_rate(dts, c))
+        out[f"{name}_gamma_initial"] = gi
+        out[f"{name}_gamma_initial_err"] = gie
+        out[f"{name}_C"] = Creal.mean(0)
+        out[f"{name}_C_err"] = (Creal.std(0, ddof=1) / np.sqrt(R)) if R > 1 else np.full_like(Creal[0], np.nan)
+    return out

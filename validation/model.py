@@ -1,0 +1,168 @@
+"""The FvK nonlinear term of eq:langevin equ nondim, computed in real space with FFTs.
+
+    d xi_n/dt = -g|n|^4 xi_n + N_n(xi) + eta_n,
+    N_n = -1/2 sum_{l1 != n, l2, l3} V_{n,l1,l2,l3} xi_l1 xi_l2 xi_l3            (eq:V)
+        = -1/2 FT[ L(xi, phi) ]_n,   phi = nabla^{-4} L(xi, xi),
+
+the Airy structure of eq:fvk xi and eq:fvk airy, with L(f,h) = f_xx h_yy + f_yy h_xx - 2 f_xy h_xy,
+FT[L(f,h)]_m = sum_{a+b=m} |a x b|^2 f_a h_b and nabla^{-4} -> 1/|m|^4 (m != 0; the l1 != n
+restriction of eq:langevin equ nondim is m = n - l1 != 0).
+
+Dealiasing
+----------
+``exact`` (default): the products are formed on an M x M grid with M >= 4 nmax + 1 (the next
+FFT-friendly size). L(xi,xi) reaches 2 nmax and fits without aliasing; L(xi,phi) reaches
+3 nmax and aliases only onto |n_i| > nmax, which is discarded: N_n equals the Fourier lattice
+sum exactly (the truncation of the discrete SCE equation, eq:disc integ eq).
+``aliased``: the (2 nmax+1)^2 grid of a plain pseudo-spectral code (the paper's 41 x 41).
+
+Transforms are pruned to the band-limited rows/columns: an inverse transform does the
+complex pass along n_x only on the nonzero n_y columns and lets ``irfft`` zero-pad n_y; a
+forward transform keeps only the n_y columns needed before its n_x pass.
+
+The zero mode decouples (eq: zeroth mode equ): every factor of L carries two derivatives,
+so xi_0 never enters N, and N_0 = 0 (a x (-a) = 0).
+
+Energy (NOTES.md): the flow is a gradient flow, force_n = -dE/d conj(xi_n) with
+    E = 1/2 sum_n g|n|^4 |xi_n|^2 + 1/8 sum_{m != 0} |S_m|^2 / |m|^4,   S = FT[L(xi,xi)],
+sums over the full plane, so the stationary density is proportional to exp(-2E).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.fft as sfft
+
+from .lattice import Lattice
+
+DEALIAS = ("exact", "aliased")
+
+
+def grid_size(nmax: int, dealias: str) -> int:
+    """Real-space grid points a side: >= 4 nmax + 1 (exact) or 2 nmax + 1 (aliased)."""
+    if dealias == "exact":
+        return sfft.next_fast_len(4 * nmax + 1, real=True)
+    if dealias == "aliased":
+        return 2 * nmax + 1
+    raise ValueError(f"dealias must be one of {DEALIAS}, got {dealias!r}")
+
+
+class FvKModel:
+    """Linear rates, the nonlinear force N(xi) and the energy E on the lattice |n_i| <= nmax.
+
+    Parameters
+    ----------
+    g : float >= 0      dimensionless bending rigidity (eq:g definition).
+    nmax : int >= 1     lattice half-width.
+    dealias : 'exact' | 'aliased'
+    workers : int       threads for scipy.fft.
+    linear : bool       if True, N = 0 (the --linear switch).
+    """
+
+    def __init__(self, g: float, nmax: int, dealias: str = "exact", workers: int = 1,
+                 linear: bool = False):
+        if not np.isfinite(g) or g < 0:
+            raise ValueError(f"g must be finite and >= 0, got {g!r}")
+        self.g = float(g)
+        self.lattice = lat = Lattice(int(nmax)) if not isinstance(nmax, Lattice) else nmax
+        self.nmax = n = lat.nmax
+        self.dealias = dealias
+        self.M = M = grid_size(n, dealias)
+        self.workers = int(workers)
+        self.linear = bool(linear)
+        self.rate = self.g * lat.n4  # g|n|^4, the linear decay rates
+        # rows of the lattice inside the padded n_x axis of length M
+        self.rows = np.r_[0:n + 1, M - n:M]
+        kx, ky = lat.kx, lat.ky
+        # derivative symbols: d_xx -> -kx^2, d_yy -> -ky^2, d_xy -> -kx ky
+        self._dxi = np.stack(np.broadcast_arrays(-kx**2, -ky**2, -kx * ky))[:, None]
+        # the phi grid: all M rows (|m_x| <= 2n fit when exact), cS columns
+        self.cS = cS = min(2 * n + 1, M // 2 + 1)
+        mx = sfft.fftfreq(M, 1.0 / M)[:, None]
+        my = np.arange(cS, dtype=np.float64)[None, :]
+        m4 = (mx**2 + my**2) ** 2
+        inv_m4 = np.divide(1.0, m4, out=np.zeros_like(m4), where=m4 > 0)
+        self._inv_m4 = inv_m4
+        self._dphi = np.stack(np.broadcast_arrays(-mx**2 * inv_m4, -my**2 * inv_m4,
+                                                  -mx * my * inv_m4))[:, None]
+        self._mweight = np.where(my > 0, 2.0, 1.0) * np.ones((M, cS))
+        self._bufs = {}
+
+    # ------------------------------------------------------------------------------------
+    def _pad_buffer(self, key, shape):
+        """A persistent zeroed complex buffer (..., M, M//2+1): only its low columns are written,
+        so the n_y padding stays zero and irfft needs no reshaping copy (much faster)."""
+        k = (key, shape)
+        b = self._bufs.get(k)
+        if b is None:
+            b = self._bufs[k] = np.zeros(shape + (self.M, self.M // 2 + 1), np.complex128)
+        return b
+
+    def _inverse(self, coef: np.ndarray, ncols: int, key: str) -> np.ndarray:
+        """Real grid values of band-limited coefficients (..., M, ncols) (n_x already padded).
+
+        Transforms run on 2-D/3-D views (pocketfft is markedly slower on 4-D arrays)."""
+        M, Mh, lead = self.M, self.M // 2 + 1, coef.shape[:-2]
+        a = sfft.ifft(coef.reshape((-1, M, ncols)), axis=-2, norm="forward",
+                      workers=self.workers, overwrite_x=True)
+        if ncols == Mh:
+            pad = a
+        else:
+            pad = self._pad_buffer(key, a.shape[:1])
+            pad[..., :ncols] = a
+        r = sfft.irfft(pad.reshape((-1, Mh)), n=M, axis=-1, norm="forward", workers=self.workers)
+        return r.reshape(lead + (M, M))
+
+    def _forward(self, f: np.ndarray, ncols: int) -> np.ndarray:
+        """Coefficients (..., M, ncols) of real grid values f (..., M, M)."""
+        M, lead = self.M, f.shape[:-2]
+        a = sfft.rfft(f.reshape((-1, M)), axis=-1, norm="forward", workers=self.workers)
+        a = a.reshape((-1, M, M // 2 + 1))[..., :ncols]
+        a = sfft.fft(a, axis=-2, norm="forward", workers=self.workers)
+        return a.reshape(lead + (M, ncols))
+
+    def _xi_derivatives(self, xi: np.ndarray) -> np.ndarray:
+        """xi_xx, xi_yy, xi_xy on the grid: shape (3, ..., M, M)."""
+        n1 = self.nmax + 1
+        buf = np.zeros((3,) + xi.shape[:-2] + (self.M, n1), np.complex128)
+        d = self._dxi.reshape((3,) + (1,) * (xi.ndim - 2) + self._dxi.shape[-2:])
+        np.multiply(d[..., :n1, :], xi[..., :n1, :], out=buf[..., :n1, :])
+        np.multiply(d[..., n1:, :], xi[..., n1:, :], out=buf[..., self.M - self.nmax:, :])
+        return self._inverse(buf, n1, 'xi')
+
+    def airy_source(self, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(S_m on the (M, cS) grid, the derivative fields (3, ..., M, M)); S = FT[L(xi,xi)]."""
+        f = self._xi_derivatives(xi)
+        lxx = f[0] * f[1]
+        lxx -= f[2] * f[2]
+        lxx *= 2.0  # L(xi,xi) = 2(xi_xx xi_yy - xi_xy^2)
+        return self._forward(lxx, self.cS), f
+
+    def nonlinear(self, xi: np.ndarray) -> np.ndarray:
+        """N_n = -1/2 FT[L(xi, phi)]_n on the lattice, same shape as xi (..., 2n+1, n+1)."""
+        if self.linear:
+            return np.zeros_like(xi)
+        S, f = self.airy_source(xi)
+        d = self._dphi.reshape((3,) + (1,) * (xi.ndim - 2) + self._dphi.shape[-2:])
+        p = self._inverse(d * S, self.cS, 'phi')  # phi_xx, phi_yy, phi_xy
+        lxp = f[0] * p[1]
+        lxp += f[1] * p[0]
+        f[2] *= p[2]
+        f[2] *= 2.0
+        lxp -= f[2]
+        out = self._forward(lxp, self.nmax + 1)[..., self.rows, :]
+        out *= -0.5
+        out[..., 0, 0] = 0.0  # eq: zeroth mode equ
+        return out
+
+    def drift(self, xi: np.ndarray) -> np.ndarray:
+        """The deterministic force -g|n|^4 xi + N(xi) (the zero mode has none)."""
+        return self.nonlinear(xi) - self.rate * xi
+
+    def energy(self, xi: np.ndarray) -> np.ndarray:
+        """E of NOTES.md (full-plane sums), per realization (shape xi.shape[:-2])."""
+        w = self.lattice.weight
+        e = 0.5 * self.g * np.sum(w * self.lattice.n4 * np.abs(xi) ** 2, axis=(-2, -1))
+        if not self.linear:
+            S, _ = self.airy_source(xi)
+            e = e + 0.125 * np.sum(self._mweight * self._inv_m4 * np.abs(S) ** 2, axis=(-2, -1))
+        return e

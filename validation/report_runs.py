@@ -1,0 +1,343 @@
+"""Run plan, cache, executors and the single progress bar of the validation report.
+
+Every simulation of the report is a `Run`: ``kind = "langevin"`` (``validation.simulate``: the
+dynamics, and statics with the integrator's O(dt) bias) or ``kind = "hmc"``
+(``validation.report_hmc``: exact equilibrium statics). A run is identified by a key, the hash of
+its fully resolved parameters (g, n_max, dt, steps, burn-in, realizations, seed, integrator,
+dealiasing, fit window, ... and the package version); its result is cached in
+``DIR/cache/<key>.npz`` with ``<key>.json`` beside it. A rerun loads cached results (only the
+figures and text are redrawn); an interrupted run resumes from its checkpoint directory
+``DIR/cache/<key>.ckpt/`` (the simulator's own checkpoints for Langevin runs; per-chain states for
+HMC runs) and ends with the numbers of an uninterrupted run.
+
+Runs go through one ``concurrent.futures.Executor``: a ``ProcessPoolExecutor`` by default, or a
+dask.distributed cluster (``Client(address).get_executor()``). Each run is driven by a thread of
+the main process that submits its chunks/chains to the shared executor, so all runs share the
+workers. Results never depend on the executor or the number of workers (per-realization seeds
+from ``SeedSequence(seed).spawn``; fixed chunking).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import sys
+import threading
+import time
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import numpy as np
+
+#: bump when the report's cached result format or a run's meaning changes
+CACHE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Run:
+    kind: str          # "langevin" | "hmc"
+    g: float
+    nmax: int
+    params: tuple      # sorted (name, value) pairs passed to the runner
+    role: str = ""     # what the report uses it for (text)
+
+    @property
+    def p(self) -> dict:
+        return dict(self.params)
+
+
+def langevin_run(g, nmax, *, time, burn_in, realizations, seed, max_lag=None, dt=None,
+                 fit_window=(0.0, 2.0), role="dynamics") -> Run:
+    p = dict(time=float(time), burn_in=float(burn_in), realizations=int(realizations),
+             seed=int(seed), integrator="etd", dealias="exact", batch=1,
+             fit_window=tuple(float(x) for x in fit_window),
+             max_lag=None if max_lag is None else float(max_lag), dt=dt)
+    return Run("langevin", float(g), int(nmax), tuple(sorted(p.items())), role)
+
+
+def hmc_run(g, nmax, *, trajectories, burn_in, realizations, seed, eps=0.2, nleap=8,
+            role="statics") -> Run:
+    p = dict(trajectories=int(trajectories), burn_in=int(burn_in), realizations=int(realizations),
+             seed=int(seed), eps=float(eps), nleap=int(nleap), dealias="exact")
+    return Run("hmc", float(g), int(nmax), tuple(sorted(p.items())), role)
+
+
+def _version() -> str:
+    import sce
+
+    return sce.__version__
+
+
+def resolved(run: Run) -> dict:
+    """The fully resolved parameters that define the run's numbers (hashed into its key)."""
+    p = run.p
+    if run.kind == "langevin":
+        from validation import build_spec
+
+        spec = build_spec(run.g, run.nmax, dt=p["dt"], time=p["time"],
+                          realizations=p["realizations"], seed=p["seed"],
+                          integrator=p["integrator"], dealias=p["dealias"], batch=p["batch"],
+                          burn_in=p["burn_in"], max_lag=p["max_lag"])
+        spec = dict(spec)
+        spec.pop("fft_workers", None)
+        spec["fit_window"] = list(p["fit_window"])
+    elif run.kind == "hmc":
+        spec = dict(g=run.g, nmax=run.nmax, **p)
+    else:
+        raise ValueError(f"unknown run kind {run.kind!r}")
+    spec["kind"] = run.kind
+    spec["version"] = _version()
+    spec["cache_version"] = CACHE_VERSION
+    return spec
+
+
+def run_key(run: Run) -> str:
+    return hashlib.sha256(json.dumps(resolved(run), sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def work_units(run: Run) -> float:
+    """Cost in realization-steps (HMC: force evaluations), for the one progress bar."""
+    s = resolved(run)
+    if run.kind == "langevin":
+        return float(s["total_steps"] * s["realizations"])
+    return float((s["trajectories"] + s["burn_in"]) * (s["nleap"] + 1.5) * s["realizations"])
+
+
+# ------------------------------------------------------------------------------------------
+class ProgressBoard:
+    """One progress bar on stderr for all runs: Langevin progress is read from the simulator's
+    checkpoint files (chunk step x count), HMC progress is reported by its driver thread."""
+
+    def __init__(self, runs, keys, cache_dir, enabled=True):
+        self.total = {k: work_units(r) for r, k in zip(runs, keys)}
+        self.kind = {k: r.kind for r, k in zip(runs, keys)}
+        self.nleap = {k: r.p.get("nleap", 0) for r, k in zip(runs, keys)}
+        self.done = {k: 0.0 for k in keys}
+        self.cache_dir = cache_dir
+        self.enabled = enabled
+        self.lock = threading.Lock()
+        self.t0 = time.monotonic()
+        self._stop = threading.Event()
+        self._thread = None
+        self._last = ""
+
+    def set(self, key, units):
+        with self.lock:
+            self.done[key] = min(float(units), self.total[key])
+
+    def finish(self, key):
+        self.set(key, self.total[key])
+
+    def _poll(self):
+        for k, kind in self.kind.items():
+            if kind != "langevin" or self.done[k] >= self.total[k]:
+                continue
+            ck = os.path.join(self.cache_dir, k + ".ckpt")
+            if not os.path.isdir(ck):
+                continue
+            s = 0.0
+            for f in os.listdir(ck):
+                if f.startswith("chunk") and f.endswith(".npz") and ".tmp" not in f:
+                    try:
+                        with np.load(os.path.join(ck, f)) as z:
+                            m = json.loads(str(z["meta"]))
+                        s += m["step"] * m["count"]
+                    except Exception:  # noqa: BLE001 -- a file being replaced; next poll
+                        pass
+            with self.lock:
+                self.done[k] = max(self.done[k], min(s, self.total[k]))
+
+    def draw(self, final=False):
+        if not self.enabled:
+            return
+        tot = sum(self.total.values())
+        done = sum(self.done.values())
+        f = done / tot if tot > 0 else 1.0
+        el = time.monotonic() - self.t0
+        eta = el * (1 - f) / f if f > 1e-9 else float("nan")
+        bar = "#" * int(30 * f) + "-" * (30 - int(30 * f))
+        line = f"\rreport [{bar}] {100 * f:5.1f}%  {el:7.1f}s elapsed  eta {eta:7.1f}s"
+        sys.stderr.write(line + ("\n" if final else ""))
+        sys.stderr.flush()
+
+    def _loop(self):
+        while not self._stop.wait(1.0):
+            self._poll()
+            self.draw()
+
+    def start(self):
+        if self.enabled:
+            self._thread = threading.Thread(target=self._loop, daemon=True)
+            self._thread.start()
+
+    def stop(self):
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        self.draw(final=True)
+
+
+# ------------------------------------------------------------------------------------------
+def _save_npz(path, **arrays):
+    tmp = path + ".tmp.npz"
+    np.savez(tmp, **{k: np.asarray(v) for k, v in arrays.items()})
+    os.replace(tmp, path)
+
+
+def load_result(path: str) -> SimpleNamespace:
+    """A cached result as a namespace of arrays (0-d arrays become Python scalars)."""
+    out = {}
+    with np.load(path, allow_pickle=False) as z:
+        for k in z.files:
+            v = z[k]
+            out[k] = v.item() if v.ndim == 0 else v
+    return SimpleNamespace(**out)
+
+
+def _drive_langevin(run, key, cache_dir, executor, board):
+    from validation import simulate
+
+    p = run.p
+    ck = os.path.join(cache_dir, key + ".ckpt")
+    res = simulate(run.g, run.nmax, dt=p["dt"], time=p["time"], realizations=p["realizations"],
+                   seed=p["seed"], integrator=p["integrator"], dealias=p["dealias"],
+                   batch=p["batch"], burn_in=p["burn_in"], max_lag=p["max_lag"],
+                   fit_window=p["fit_window"], executor=executor, checkpoint=ck, progress=False)
+    path = os.path.join(cache_dir, key + ".npz")
+    tmp = path + ".tmp.npz"
+    res.save(tmp)
+    os.replace(tmp, path)
+    shutil.rmtree(ck, ignore_errors=True)
+    board.finish(key)
+    return dict(wall_seconds=res.wall_seconds, elapsed_seconds=res.elapsed_seconds,
+                dt=res.dt, steps=res.steps, burn_in_steps=res.burn_in_steps)
+
+
+def _save_chain(path, st):
+    meta = {k: st[k] for k in ("r", "traj", "nsamp", "accepted", "seconds")}
+    meta["rng_state"] = st["rng_state"]
+    _save_npz(path, meta=json.dumps(meta), q=st["q"], var_sum=st["var_sum"])
+
+
+def _load_chain(path):
+    with np.load(path) as z:
+        meta = json.loads(str(z["meta"]))
+        st = dict(meta, q=z["q"], var_sum=z["var_sum"])
+    return st
+
+
+def _drive_hmc(run, key, cache_dir, executor, board, segment=250, stop_after=None):
+    """Drive the R chains of an HMC run to the end (checkpointing each segment) and save the
+    result; ``stop_after`` (testing aid) stops, as if interrupted, after that many segments."""
+    from validation import report_hmc as H
+
+    spec = resolved(run)
+    R, ntot = spec["realizations"], spec["trajectories"] + spec["burn_in"]
+    ck = os.path.join(cache_dir, key + ".ckpt")
+    os.makedirs(ck, exist_ok=True)
+    per_traj = spec["nleap"] + 1.5
+    t0 = time.perf_counter()
+    states = []
+    for r in range(R):
+        pth = os.path.join(ck, f"chain{r:04d}.npz")
+        states.append(_load_chain(pth) if os.path.exists(pth) else executor.submit(H.init_chain, spec, r))
+    states = [s.result() if isinstance(s, Future) else s for s in states]
+
+    def report():
+        board.set(key, sum(s["traj"] for s in states) * per_traj)
+
+    report()
+    pending = {}
+    for r, s in enumerate(states):
+        if s["traj"] < ntot:
+            pending[executor.submit(H.run_chain, spec, s, min(segment, ntot - s["traj"]))] = r
+    nseg = 0
+    while pending:
+        fut = next(iter(pending))
+        r = pending.pop(fut)
+        s = fut.result()
+        states[r] = s
+        _save_chain(os.path.join(ck, f"chain{r:04d}.npz"), s)
+        report()
+        nseg += 1
+        if stop_after is not None and nseg >= stop_after:
+            for f in pending:
+                f.result()  # let running segments finish; their progress is simply redone
+            return None
+        if s["traj"] < ntot:
+            pending[executor.submit(H.run_chain, spec, s, min(segment, ntot - s["traj"]))] = r
+    out = H.summarize_chains(spec, states)
+    out["elapsed_seconds"] = time.perf_counter() - t0
+    _save_npz(os.path.join(cache_dir, key + ".npz"), **out)
+    shutil.rmtree(ck, ignore_errors=True)
+    board.finish(key)
+    return dict(wall_seconds=out["wall_seconds"], elapsed_seconds=out["elapsed_seconds"])
+
+
+def make_executor(workers: int, scheduler: str | None):
+    """(executor, closer). scheduler: a dask.distributed address; else a process pool."""
+    if scheduler:
+        try:
+            from dask.distributed import Client  # noqa: PLC0415 -- optional extra [distributed]
+        except ImportError:
+            raise RuntimeError("--scheduler needs dask.distributed: pip install 'sce[distributed]'") from None
+        client = Client(scheduler)
+        return client.get_executor(), client.close
+    if workers > 1:
+        ex = ProcessPoolExecutor(workers)
+        return ex, lambda: ex.shutdown(cancel_futures=True)
+    from validation.ensemble import InlineExecutor
+
+    return InlineExecutor(), lambda: None
+
+
+def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True):
+    """Run (or load) every run; returns {key: (result namespace, meta dict)} in plan order.
+
+    parallel: drive all runs concurrently (threads submitting to the shared executor); False
+    drives them one after the other (the right thing for an in-process executor).
+    """
+    os.makedirs(cache_dir, exist_ok=True)
+    keys = [run_key(r) for r in runs]
+    board = ProgressBoard(runs, keys, cache_dir, enabled=progress)
+    todo = []
+    for r, k in zip(runs, keys):
+        if os.path.exists(os.path.join(cache_dir, k + ".npz")) and os.path.exists(
+                os.path.join(cache_dir, k + ".json")):
+            board.finish(k)
+        elif k not in [t[1] for t in todo]:
+            todo.append((r, k))
+    board.start()
+
+    def drive(rk):
+        r, k = rk
+        fn = _drive_langevin if r.kind == "langevin" else _drive_hmc
+        meta = fn(r, k, cache_dir, executor, board)
+        meta.update(kind=r.kind, g=r.g, nmax=r.nmax, role=r.role, key=k, params=r.p,
+                    resolved=resolved(r), version=_version(),
+                    finished_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+        tmp = os.path.join(cache_dir, k + ".json.tmp")
+        with open(tmp, "w") as fh:
+            json.dump(meta, fh, indent=1, default=str)
+        os.replace(tmp, os.path.join(cache_dir, k + ".json"))
+        return k
+
+    try:
+        if parallel and len(todo) > 1:
+            with ThreadPoolExecutor(len(todo)) as tp:
+                for f in [tp.submit(drive, t) for t in todo]:
+                    f.result()
+        else:
+            for t in todo:
+                drive(t)
+    finally:
+        board.stop()
+    out = {}
+    for k in keys:
+        with open(os.path.join(cache_dir, k + ".json")) as fh:
+            meta = json.load(fh)
+        out[k] = (load_result(os.path.join(cache_dir, k + ".npz")), meta)
+    return out

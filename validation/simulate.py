@@ -1,0 +1,92 @@
+"""CLI: python -m validation.simulate --g G --nmax N [--time T | --steps K] [--dt DT]
+[--realizations R] [--workers W] [--seed S] [--integrator etd|euler] [--dealias exact|aliased]
+[--linear] [--out FILE] [--json]
+
+Simulates eq:langevin equ nondim (see `validation`). Without --time/--steps the paper's
+duration rule applies (sec:simulations). --out FILE.npz writes parameters, seed, package
+version, per-mode/shell/class statistics and correlation functions; with --out a
+checkpoint directory FILE.ckpt/ is kept while running (removed on success): rerunning the
+same command after an interruption resumes and ends with the same numbers. --json prints
+the summary. A progress bar goes to stderr. Bad input: one line on stderr, exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        sys.stderr.write(f"validation.simulate: error: {message}\n")
+        sys.exit(2)
+
+
+def _parser():
+    p = _Parser(prog="python -m validation.simulate", description=__doc__.split("\n\n")[1])
+    p.add_argument("--g", type=float, required=True)
+    p.add_argument("--nmax", type=int, required=True)
+    d = p.add_mutually_exclusive_group()
+    d.add_argument("--time", type=float, default=None, help="measured duration after burn-in")
+    d.add_argument("--steps", type=int, default=None, help="measured steps after burn-in")
+    p.add_argument("--dt", type=float, default=None)
+    p.add_argument("--realizations", type=int, default=8)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--integrator", choices=["etd", "euler"], default="etd")
+    p.add_argument("--dealias", choices=["exact", "aliased"], default="exact")
+    p.add_argument("--operator", choices=["sce", "bare"], default=None,
+                   help="etd linear operator (default sce; bare for --linear)")
+    p.add_argument("--linear", action="store_true")
+    p.add_argument("--richardson", action="store_true",
+                   help="also run dt/2 and extrapolate the statics: 2 X(dt/2) - X(dt)")
+    p.add_argument("--burn-in", type=float, default=None, help="burn-in time (default 2/(1+g))")
+    p.add_argument("--out", default=None)
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def main(argv=None) -> int:
+    a = _parser().parse_args(argv)
+    from validation import simulate
+    from validation.integrators import BlowUpError
+
+    ckpt = None
+    if a.out:
+        if not a.out.endswith(".npz"):
+            a.out += ".npz"
+        ckpt = a.out[:-4] + ".ckpt"
+    try:
+        res = simulate(a.g, a.nmax, dt=a.dt, steps=a.steps, time=a.time,
+                       realizations=a.realizations, seed=a.seed, integrator=a.integrator,
+                       dealias=a.dealias, linear=a.linear, operator=a.operator,
+                       workers=a.workers, checkpoint=ckpt, burn_in=a.burn_in,
+                       progress=not a.no_progress, richardson=a.richardson)
+    except ValueError as e:
+        sys.stderr.write(f"validation.simulate: error: {e}\n")
+        return 2
+    except BlowUpError as e:
+        sys.stderr.write(f"validation.simulate: {e}\n")
+        return 1
+    if a.out:
+        res.save(a.out)
+        shutil.rmtree(ckpt, ignore_errors=True)
+    s = res.summary()
+    if a.json:
+        json.dump(s, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(f"g={res.g} nmax={res.nmax} dt={res.dt:.4g} steps={res.steps} (+{res.burn_in_steps} burn-in) "
+              f"R={res.realizations} {res.integrator}/{res.operator}/{res.dealias} wall={res.wall_seconds:.1f}s")
+        print(f"{'shell':>5} {'gamma_static':>14} {'+-':>9} {'gamma_dynamic':>14} {'+-':>9} {'gamma_initial':>14} {'+-':>9}")
+        for sh in s["shells"]:
+            f = lambda x: float("nan") if x is None else x  # noqa: E731
+            print(f"{sh['n']:5d} {f(sh['gamma_static']):14.6g} {f(sh['gamma_static_err']):9.2g} "
+                  f"{f(sh['gamma_dynamic']):14.6g} {f(sh['gamma_dynamic_err']):9.2g} {f(sh['gamma_initial']):14.6g} {f(sh.get('gamma_initial_err')):9.2g}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,508 @@
+r"""The simulation decides (issue 8, item 3): first-order SCE or screened SCSA, shell by shell.
+
+Runs the simulator (eq:langevin equ nondim, `validation.simulate`; box lattice, exact
+dealiasing, ETD1 with the SCE linear operator) at n_max = 8 for each g, extrapolates the static
+Γ_stat = 1/(2⟨|ξ|²⟩) per shell (eq:Gamma static; shell k = round|n| = k over the full plane,
+NOTES.md) to dt → 0, and compares it with the two lattice theories on the same modes:
+
+* SCE  — eq:disc integ eq, ``sce.lattice.solve_lattice(g, nmax, "box").shell``;
+* SCSA — the RPA-screened equations of issue 8, ``sce.screened_lattice.solve_screened_lattice``.
+
+Both ``.shell`` values are the harmonic mean of Γ_n over the shell, which is what the
+simulation's shell-averaged structure factor measures.
+
+Time-step bias (NOTES.md): ETD1 with the nonlinear term explicit has an O(dt) bias of Γ_stat.
+Each g is run at ``levels`` time steps dt_j = h·2^j (j = 0..levels−1; h = the simulator's
+default dt unless given), each with independent seeds, and the two finest are combined by
+Richardson extrapolation
+
+    Γ_0 = 2Γ(h) − Γ(2h),   σ_0 = √(4σ_h² + σ_2h²)          (independent runs),
+
+which removes the O(dt) term.  With levels = 3 the coarser pair gives a second extrapolation
+Γ_0' = 2Γ(2h) − Γ(4h); for Γ(dt) = Γ_0 + a dt + b dt², Γ_0' − Γ_0 = −6bh² and the residual
+O(dt²) error of Γ_0 is −2bh² = (Γ_0' − Γ_0)/3, reported as ``curvature`` (with its error) so
+the claim "the extrapolation is good to within its error" is itself checked by the data.
+
+Verdict per shell: ratios sim/SCE and sim/SCSA with errors (the theories are exact numbers:
+σ(ratio) = σ_0/Γ_theory), deviations z = (sim − theory)/σ_0, the closer theory, and whether
+the preference is significant at 2σ: the simulation is on the SCSA side of the midpoint
+(Γ_SCE + Γ_SCSA)/2 by z_mid = (Γ_0 − mid)·sign(Γ_SCSA − Γ_SCE)/σ_0 (> 0: SCSA closer); the
+preference is significant when |z_mid| > 2.
+
+Dynamics: the simulator's fitted Γ_dyn (least squares of ln C over the stated window
+fit_window[0]/Γ_stat <= t <= fit_window[1]/Γ_stat, jackknife errors), per shell and per exact
+|n|² class, extrapolated the same way where both fine levels resolve it (else the finest run's
+value, flagged ``extrapolated = False``).  Each theory's dynamic prediction is taken as
+C_n(t) = exp(−Γ_n t) (the paper's quasi-linear form; for the SCSA this is an assumption), and —
+like for like — averaged over the same modes with the same weights as the simulation and fitted
+with the same routine on the same lags and window (a shell mixes several Γ_n, so its fitted rate
+is not the harmonic mean).
+
+Seeds: SeedSequence(seed).spawn(len(g)·levels), one child per (g, dt) run, turned into the
+run's integer seed; the simulator spawns its realizations from it, so results do not depend on
+the number of workers.
+
+CLI::
+
+    python -m validation.verdict [--g 0.05,0.5] [--nmax 8] [--workers 2] [--quick]
+        [--time T[,T2]] [--realizations R] [--dt H] [--levels 3] [--seed S] [--classes] [--json]
+        [--out FILE.json] [--from-json FILE.json]
+
+prints markdown tables (``--json``: one JSON document).  ``--quick`` is a seconds-long smoke run.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["REAL_TIME", "verdict_from_dict", "richardson", "compare", "theory", "run_verdict", "GVerdict", "Verdict",
+           "REAL_SETTINGS", "QUICK_SETTINGS", "markdown", "main"]
+
+# The settings of the real verdict (issue 8 item 3) and of the smoke run.  Real: R = 16
+# realizations (two batches of 8, so two workers are busy) per dt level, 3 levels h, 2h, 4h with h
+# the simulator's default, of T = 24 (g = 0.05) and 56 (g = 0.5) time units each, i.e. 384 and 896
+# per level.  g = 0.5 gets more: its default dt is 4x larger (cheaper) and the two theories differ
+# by only 0.16-5% there, against 10-40% at g = 0.05.  ~15 min on 2 shared cores.  Other g: T = 32.
+REAL_TIME = {0.05: 24.0, 0.5: 56.0}
+REAL_TIME_OTHER = 32.0
+REAL_SETTINGS = dict(nmax=8, time=None, realizations=16, levels=3, seed=20261213)
+QUICK_SETTINGS = dict(nmax=3, time=0.5, realizations=4, levels=2, seed=1)
+
+
+# ---------------------------------------------------------------------------------------------
+def richardson(gamma_coarse, err_coarse, gamma_fine, err_fine):
+    """O(dt) Richardson extrapolation from independent runs at dt (coarse) and dt/2 (fine).
+
+    Returns (Γ_0, σ_0) = (2Γ_fine − Γ_coarse, √(4σ_fine² + σ_coarse²)), elementwise.
+    """
+    gc, ec, gf, ef = (np.asarray(x, float) for x in (gamma_coarse, err_coarse, gamma_fine, err_fine))
+    return 2.0 * gf - gc, np.sqrt(4.0 * ef**2 + ec**2)
+
+
+def compare(sim, err, sce, scsa) -> dict:
+    """Per-entry comparison of a simulated Γ ± σ with the two (exact) theory values.
+
+    Returns arrays: ratio_sce, ratio_sce_err, ratio_scsa, ratio_scsa_err, z_sce, z_scsa
+    ((sim − theory)/σ), closer ('SCE' | 'SCSA' | '' if undefined), z_mid (> 0: on the SCSA
+    side of the midpoint, in σ) and significant (|z_mid| > 2).
+    """
+    sim, err, sce, scsa = (np.asarray(x, float) for x in (sim, err, sce, scsa))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mid = 0.5 * (sce + scsa)
+        z_mid = (sim - mid) * np.sign(scsa - sce) / err
+        out = dict(ratio_sce=sim / sce, ratio_sce_err=err / sce, ratio_scsa=sim / scsa,
+                   ratio_scsa_err=err / scsa, z_sce=(sim - sce) / err, z_scsa=(sim - scsa) / err,
+                   z_mid=z_mid)
+    ok = np.isfinite(sim) & np.isfinite(err) & (err > 0)
+    out["closer"] = np.where(~ok, "", np.where(np.abs(sim - scsa) < np.abs(sim - sce), "SCSA", "SCE"))
+    out["significant"] = ok & (np.abs(z_mid) > 2.0)
+    return out
+
+
+def _compact(full, nmax):
+    """A solver's full-plane (2n+1)² array [n_x+n, n_y+n] -> the simulator's compact layout."""
+    from .lattice import Lattice
+
+    lat = Lattice(nmax)
+    rows = (lat.kx[:, 0] + nmax).astype(int)
+    out = np.asarray(full, float)[rows][:, nmax:].copy()
+    out[0, 0] = np.nan  # the zero mode
+    return out
+
+
+def theory(g, nmax) -> dict:
+    """The lattice SCE and SCSA on the box: shell harmonic means (k = 1..nmax) and per-mode Γ_n
+    in the simulator's compact layout (``*_mode``)."""
+    from sce.lattice import solve_lattice
+    from sce.screened_lattice import solve_screened_lattice
+
+    a = solve_lattice(g, nmax, "box")
+    b = solve_screened_lattice(g, nmax, "box")
+    for s, name in ((a, "SCE"), (b, "SCSA")):
+        if not s.converged:  # the solvers raise ConvergenceError; this is belt and braces
+            raise RuntimeError(f"{name} lattice solver did not converge: {s.message}")
+    return dict(sce=np.asarray(a.shell, float), scsa=np.asarray(b.shell, float),
+                sce_mode=_compact(a.gamma, nmax), scsa_mode=_compact(b.gamma, nmax),
+                sce_residual=float(a.residual), scsa_residual=float(b.residual))
+
+
+def theory_dynamic(gamma_mode, matrix, lags, gamma_ref, window):
+    """Fitted rate of the theory's C(t) = Σ_n w_n exp(−Γ_n t) (weights = rows of `matrix`, the
+    simulator's shell or class averaging) with the simulator's own fit on the same lags/window."""
+    from .measure import fit_gamma
+
+    gm = np.where(np.isfinite(gamma_mode), gamma_mode, 0.0).ravel()
+    wmask = np.isfinite(gamma_mode).ravel()
+    C = np.exp(-np.asarray(lags, float)[:, None] * gm[None, :]) * wmask[None, :]  # (L, modes)
+    Ck = C @ np.asarray(matrix).T  # (L, K)
+    return fit_gamma(lags, Ck, np.asarray(gamma_ref, float), window)
+
+
+# ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GVerdict:
+    """The verdict at one g.  Arrays are per shell k = 1..nmax (``shells``) or per |n|² class.
+
+    runs : per dt level (finest first) dict(dt, steps, burn_in_steps, realizations, seed,
+        wall_seconds).  static : dict with gamma (levels, K) / err per level, gamma0/err0 (the
+        Richardson value from the two finest levels), bias_h = Γ(h) − Γ_0 estimate of the finest
+        run's O(dt) bias = Γ(2h) − Γ(h) (with error), curvature/curvature_err (levels = 3: the
+        residual O(dt²) error of Γ_0), sce, scsa and the `compare` arrays.  dynamic_shell,
+        dynamic_class : the same for Γ_dyn plus ``extrapolated`` (bool) and the theories' fitted
+        rates.  classes : |n|² of each class, class_shell its round|n|.
+    """
+
+    g: float
+    nmax: int
+    fit_window: tuple
+    runs: list
+    shells: np.ndarray
+    classes: np.ndarray
+    class_shell: np.ndarray
+    static: dict = field(repr=False)
+    dynamic_shell: dict = field(repr=False)
+    dynamic_class: dict = field(repr=False)
+    theory_residual: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        def conv(v):
+            if isinstance(v, np.ndarray):
+                if v.dtype.kind in "fc":
+                    return [None if not math.isfinite(x) else float(x) for x in v.ravel()] if v.ndim == 1 \
+                        else [conv(r) for r in v]
+                return v.tolist()
+            if isinstance(v, dict):
+                return {k: conv(x) for k, x in v.items()}
+            if isinstance(v, (list, tuple)):
+                return [conv(x) for x in v]
+            if isinstance(v, (np.floating, float)):
+                return None if not math.isfinite(v) else float(v)
+            if isinstance(v, np.integer):
+                return int(v)
+            return v
+
+        return conv(dict(g=self.g, nmax=self.nmax, fit_window=list(self.fit_window), runs=self.runs,
+                         shells=self.shells, classes=self.classes, class_shell=self.class_shell,
+                         static=self.static, dynamic_shell=self.dynamic_shell,
+                         dynamic_class=self.dynamic_class, theory_residual=self.theory_residual))
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """All g values; ``wall_seconds`` is the elapsed time of the whole verdict."""
+
+    results: list
+    settings: dict
+    wall_seconds: float
+    converged: bool = True
+    message: str = "ok"
+
+    def to_dict(self) -> dict:
+        return dict(settings=self.settings, wall_seconds=self.wall_seconds,
+                    results=[r.to_dict() for r in self.results])
+
+
+def _extrapolate(vals, errs):
+    """Richardson from the finest two levels (rows 0, 1 = h, 2h); with a third level (4h) the
+    curvature check and the 3-point (O(dt²)-exact) value (8Γ(h) − 6Γ(2h) + Γ(4h))/3 = Γ_0 − curvature."""
+    vals, errs = np.asarray(vals, float), np.asarray(errs, float)
+    g0, e0 = richardson(vals[1], errs[1], vals[0], errs[0])
+    out = dict(gamma=vals, err=errs, gamma0=g0, err0=e0,
+               bias_h=vals[1] - vals[0], bias_h_err=np.hypot(errs[0], errs[1]))
+    if len(vals) >= 3:
+        g1, e1 = richardson(vals[2], errs[2], vals[1], errs[1])
+        # Γ_0' − Γ_0 = (2Γ(2h) − Γ(4h)) − (2Γ(h) − Γ(2h)) = −2Γ(h) + 3Γ(2h) − Γ(4h)
+        out["curvature"] = (g1 - g0) / 3.0
+        out["curvature_err"] = np.sqrt(4 * errs[0]**2 + 9 * errs[1]**2 + errs[2]**2) / 3.0
+        out["gamma0_quad"] = (8 * vals[0] - 6 * vals[1] + vals[2]) / 3.0
+        out["err0_quad"] = np.sqrt(64 * errs[0]**2 + 36 * errs[1]**2 + errs[2]**2) / 3.0
+    return out
+
+
+def _static_block(G, E, sce, scsa) -> dict:
+    """Per-level static Γ (levels, K) ± E -> extrapolations and the comparison with the theories."""
+    st = _extrapolate(G, E)
+    st.update(sce=np.asarray(sce, float), scsa=np.asarray(scsa, float))
+    st.update(compare(st["gamma0"], st["err0"], sce, scsa))
+    if "gamma0_quad" in st:
+        q = compare(st["gamma0_quad"], st["err0_quad"], sce, scsa)
+        st.update(z_mid_quad=q["z_mid"], closer_quad=q["closer"], significant_quad=q["significant"])
+    return st
+
+
+def _dyn_block(G, E, sce_fit, scsa_fit, dyn_over_stat) -> dict:
+    """Per-level Γ_dyn -> extrapolated where the two finest levels resolve it, else the finest."""
+    d = _extrapolate(G, E)
+    ext = np.isfinite(d["gamma0"]) & np.isfinite(d["err0"])
+    d["extrapolated"] = ext
+    d["sim"] = np.where(ext, d["gamma0"], d["gamma"][0])
+    d["sim_err"] = np.where(ext, d["err0"], d["err"][0])
+    d["sce"], d["scsa"] = np.asarray(sce_fit, float), np.asarray(scsa_fit, float)
+    d.update(compare(d["sim"], d["sim_err"], d["sce"], d["scsa"]))
+    d["dyn_over_stat"] = np.asarray(dyn_over_stat, float)
+    return d
+
+
+def _arr(x):
+    return np.array([np.nan if v is None else v for v in np.ravel(x)], float).reshape(np.shape(x))
+
+
+def verdict_from_dict(d: dict) -> Verdict:
+    """Rebuild a Verdict from its ``to_dict()``/--json form, re-deriving every derived quantity
+    from the stored per-level simulation data and theory values (so a saved run can be re-tabled)."""
+    res = []
+    for r in d["results"]:
+        st = r["static"]
+        static = _static_block(_arr(st["gamma"]), _arr(st["err"]), _arr(st["sce"]), _arr(st["scsa"]))
+        dyn = {}
+        for name in ("shell", "class"):
+            x = r[f"dynamic_{name}"]
+            dyn[name] = _dyn_block(_arr(x["gamma"]), _arr(x["err"]), _arr(x["sce"]), _arr(x["scsa"]),
+                                   _arr(x["dyn_over_stat"]))
+        res.append(GVerdict(g=r["g"], nmax=r["nmax"], fit_window=tuple(r["fit_window"]), runs=r["runs"],
+                            shells=np.asarray(r["shells"]), classes=np.asarray(r["classes"]),
+                            class_shell=np.asarray(r["class_shell"]), static=static,
+                            dynamic_shell=dyn["shell"], dynamic_class=dyn["class"],
+                            theory_residual=r.get("theory_residual", {})))
+    return Verdict(results=res, settings=d["settings"], wall_seconds=d["wall_seconds"])
+
+
+def run_verdict(g_values=(0.05, 0.5), nmax=8, *, time=None, realizations=16, dt=None, levels=3,
+                seed=20261213, workers=2, fit_window=(0.0, 2.0), progress=False) -> Verdict:
+    """Run the simulator at `levels` time steps per g and compare with SCE and SCSA (module doc).
+
+    time : measured duration per realization and per dt level (after the simulator's burn-in
+    2/(1+g)); one number, or one per g; None: REAL_TIME per g.
+    dt : the finest step h (default: the simulator's default rule for each g).
+    """
+    from . import build_spec, simulate
+    from .lattice import Lattice
+
+    g_values = [float(g) for g in (g_values if np.ndim(g_values) else [g_values])]
+    for g in g_values:
+        if not (math.isfinite(g) and g > 0):
+            raise ValueError(f"g must be finite and > 0, got {g!r}")
+    if int(levels) != levels or levels < 2:
+        raise ValueError(f"levels must be an integer >= 2, got {levels!r}")
+    if int(realizations) != realizations or realizations < 2:
+        raise ValueError(f"realizations must be an integer >= 2 (errors need >= 2), got {realizations!r}")
+    if time is None:
+        time = [REAL_TIME.get(g, REAL_TIME_OTHER) for g in g_values]
+    times = [float(x) for x in (time if np.ndim(time) else [time] * len(g_values))]
+    if len(times) != len(g_values):
+        raise ValueError(f"time needs one value or one per g ({len(g_values)}), got {len(times)}")
+    if not all(math.isfinite(x) and x > 0 for x in times):
+        raise ValueError(f"time must be > 0, got {time!r}")
+    if int(seed) != seed or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    levels = int(levels)
+    lat = Lattice(int(nmax))
+    children = np.random.SeedSequence(int(seed)).spawn(len(g_values) * levels)
+    t0 = _time.perf_counter()
+    out = []
+    for ig, g in enumerate(g_values):
+        h = build_spec(g, nmax)["dt"] if dt is None else float(dt)
+        th = theory(g, nmax)
+        res, runs = [], []
+        for j in range(levels):
+            run_seed = int(children[ig * levels + j].generate_state(1, np.uint64)[0])
+            r = simulate(g, nmax, dt=h * 2.0**j, time=times[ig], realizations=int(realizations),
+                         seed=run_seed, workers=int(workers), fit_window=tuple(fit_window),
+                         progress=progress)
+            res.append(r)
+            runs.append(dict(dt=r.dt, steps=r.steps, burn_in_steps=r.burn_in_steps,
+                             realizations=r.realizations, seed=run_seed, integrator=r.integrator,
+                             operator=r.operator, dealias=r.dealias, wall_seconds=r.elapsed_seconds))
+        st = _static_block(np.array([r.shell_gamma_static for r in res]),
+                           np.array([r.shell_gamma_static_err for r in res]), th["sce"], th["scsa"])
+        fine = res[0]
+        dyn = {}
+        for name, mat in (("shell", lat.shell_matrix), ("class", lat.class_matrix)):
+            ref = getattr(fine, f"{name}_gamma_static")
+            dyn[name] = _dyn_block(
+                np.array([getattr(r, f"{name}_gamma_dynamic") for r in res]),
+                np.array([getattr(r, f"{name}_gamma_dynamic_err") for r in res]),
+                theory_dynamic(th["sce_mode"], mat, fine.lags, ref, fit_window),
+                theory_dynamic(th["scsa_mode"], mat, fine.lags, ref, fit_window),
+                # quasi-linearity Γ_dyn/Γ_stat, both measured on the finest run
+                getattr(fine, f"{name}_gamma_dynamic") / ref)
+        out.append(GVerdict(g=g, nmax=int(nmax), fit_window=tuple(float(x) for x in fit_window),
+                            runs=runs, shells=lat.shells.copy(), classes=lat.classes.copy(),
+                            class_shell=lat.class_shell.copy(), static=st, dynamic_shell=dyn["shell"],
+                            dynamic_class=dyn["class"],
+                            theory_residual=dict(sce=th["sce_residual"], scsa=th["scsa_residual"])))
+    settings = dict(g=g_values, nmax=int(nmax), time=times, realizations=int(realizations),
+                    dt=dt, levels=levels, seed=int(seed), workers=int(workers),
+                    fit_window=list(fit_window), lattice="box", dealias="exact", integrator="etd")
+    return Verdict(results=out, settings=settings, wall_seconds=_time.perf_counter() - t0)
+
+
+# ---------------------------------------------------------------------------------------------
+def _pm(x, e, nd=4):
+    if not math.isfinite(x):
+        return "nan"
+    return f"{x:.{nd}g} ± {e:.2g}" if math.isfinite(e) else f"{x:.{nd}g}"
+
+
+STATIC_HEADER = ["k", "Γ_stat(sim, dt→0)", "Γ(h)", "bias(h)/σ", "Γ_SCE", "Γ_SCSA", "sim/SCE",
+                 "sim/SCSA", "z_SCE", "z_SCSA", "closer", "z_mid", "2σ", "3-pt Γ_0", "z_mid(3-pt)"]
+DYN_HEADER = ["{key}", "Γ_dyn(sim)", "dt→0", "Γ_dyn/Γ_stat(h)", "SCE fit", "SCSA fit", "sim/SCE",
+              "sim/SCSA", "z_SCE", "z_SCSA", "closer", "z_mid", "2σ"]
+
+
+def _row(cells):
+    return "| " + " | ".join(cells) + " |"
+
+
+def markdown(v: Verdict, classes: bool = False) -> str:
+    """The verdict as markdown: per g, the static table, the dynamic shell table (and classes)."""
+    L = []
+    s = v.settings
+    L.append(f"# Verdict: simulation vs SCE vs SCSA (n_max = {s['nmax']}, box, exact dealiasing, "
+             f"ETD1/SCE operator)")
+    times = ", ".join(f"{x:g}" for x in s["time"])
+    L.append(f"R = {s['realizations']} realizations x T = {times} (per g) per dt level, {s['levels']} levels "
+             f"(h, 2h{', 4h' if s['levels'] > 2 else ''}), seed {s['seed']}, wall {v.wall_seconds:.0f} s")
+    for r in v.results:
+        st = r.static
+        L.append("")
+        dts = ", ".join(f"{x['dt']:.4g}" for x in r.runs)
+        L.append(f"## g = {r.g:g}   (dt = {dts}; Richardson 2Γ(h) − Γ(2h))")
+        if "curvature" in st:
+            c, ce = st["curvature"], st["curvature_err"]
+            L.append("Residual O(dt²) error of the extrapolation per shell (from the 4h run): " +
+                     ", ".join(f"{k}: {a:+.2g}±{b:.1g}" for k, a, b in zip(r.shells, c, ce)))
+        L.append("")
+        L.append("Static Γ_stat per shell:")
+        L.append("")
+        L.append(_row(STATIC_HEADER))
+        L.append(_row(["---"] * len(STATIC_HEADER)))
+        for i, k in enumerate(r.shells):
+            L.append(_row([
+                str(k), _pm(st["gamma0"][i], st["err0"][i], 5), _pm(st["gamma"][0][i], st["err"][0][i], 5),
+                f"{st['bias_h'][i] / st['bias_h_err'][i]:+.2f}",
+                f"{st['sce'][i]:.5g}", f"{st['scsa'][i]:.5g}",
+                f"{st['ratio_sce'][i]:.4f} ± {st['ratio_sce_err'][i]:.4f}",
+                f"{st['ratio_scsa'][i]:.4f} ± {st['ratio_scsa_err'][i]:.4f}",
+                f"{st['z_sce'][i]:+.1f}", f"{st['z_scsa'][i]:+.1f}", st["closer"][i],
+                f"{st['z_mid'][i]:+.1f}", "yes" if st["significant"][i] else "no"]
+                + ([_pm(st["gamma0_quad"][i], st["err0_quad"][i], 5), f"{st['z_mid_quad'][i]:+.1f}"]
+                   if "gamma0_quad" in st else ["", ""])))
+        blocks = [("shell", "k", r.dynamic_shell, r.shells)]
+        if classes:
+            blocks.append(("class", "|n|²", r.dynamic_class, r.classes))
+        for name, key, d, labels in blocks:
+            L.append("")
+            L.append(f"Dynamic Γ_dyn per {name} (fit of ln C over {r.fit_window[0]:g}/Γ_stat <= t <= "
+                     f"{r.fit_window[1]:g}/Γ_stat; theories: C_n = exp(−Γ_n t) averaged and fitted alike; "
+                     f"dt→0 = 'yes' if Richardson-extrapolated, else the finest run):")
+            L.append("")
+            hdr = [DYN_HEADER[0].format(key=key)] + DYN_HEADER[1:]
+            L.append(_row(hdr))
+            L.append(_row(["---"] * len(hdr)))
+            for i, k in enumerate(labels):
+                if not math.isfinite(d["sim"][i]):
+                    L.append(_row([str(k), "nan (unresolved)"] + [""] * (len(hdr) - 2)))
+                    continue
+                L.append(_row([
+                    str(k), _pm(d["sim"][i], d["sim_err"][i]), "yes" if d["extrapolated"][i] else "no",
+                    f"{d['dyn_over_stat'][i]:.3f}",
+                    f"{d['sce'][i]:.4g}", f"{d['scsa'][i]:.4g}",
+                    f"{d['ratio_sce'][i]:.3f} ± {d['ratio_sce_err'][i]:.3f}",
+                    f"{d['ratio_scsa'][i]:.3f} ± {d['ratio_scsa_err'][i]:.3f}",
+                    f"{d['z_sce'][i]:+.1f}", f"{d['z_scsa'][i]:+.1f}", d["closer"][i],
+                    f"{d['z_mid'][i]:+.1f}", "yes" if d["significant"][i] else "no"]))
+    L.append("")
+    L.append("z = (sim − theory)/σ; z_mid > 0: the simulation lies on the SCSA side of the midpoint of the "
+             "two theories (SCSA closer), < 0: SCE side; '2σ' = |z_mid| > 2. bias(h)/σ = (Γ(2h) − Γ(h))/σ, "
+             "the finest run's O(dt) bias in units of its error. 3-pt Γ_0 = (8Γ(h) − 6Γ(2h) + Γ(4h))/3 "
+             "(exact to O(dt²); larger error), z_mid(3-pt) its midpoint statistic.")
+    return "\n".join(L)
+
+
+# ---------------------------------------------------------------------------------------------
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        sys.stderr.write(f"validation.verdict: error: {message}\n")
+        sys.exit(2)
+
+
+def _glist(s):
+    try:
+        return [float(x) for x in s.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--g must be a comma-separated list of numbers, got {s!r}")
+
+
+def main(argv=None) -> int:
+    p = _Parser(prog="python -m validation.verdict",
+                description="Simulation vs first-order SCE vs screened SCSA per shell (issue 8).")
+    p.add_argument("--g", type=_glist, default=[0.05, 0.5], help="comma-separated g values")
+    p.add_argument("--nmax", type=int, default=None)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--quick", action="store_true", help="a seconds-long smoke run (n_max = 3 unless given)")
+    p.add_argument("--time", type=_glist, default=None,
+                   help="duration per realization and dt level: one value or one per g (comma-separated)")
+    p.add_argument("--realizations", type=int, default=None)
+    p.add_argument("--dt", type=float, default=None, help="finest dt h (default: the simulator's rule)")
+    p.add_argument("--levels", type=int, default=None, help="dt levels h, 2h, 4h, ... (>= 2)")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--classes", action="store_true", help="also print the per-|n|² dynamic table")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--out", default=None, help="also write the JSON document to this file")
+    p.add_argument("--progress", action="store_true")
+    p.add_argument("--from-json", default=None, metavar="FILE",
+                   help="re-table a saved run (--out/--json) instead of simulating")
+    a = p.parse_args(argv)
+    base = dict(QUICK_SETTINGS if a.quick else REAL_SETTINGS)
+    for k in ("nmax", "time", "realizations", "levels", "seed"):
+        if getattr(a, k) is not None:
+            base[k] = getattr(a, k)
+    if a.from_json:
+        try:
+            with open(a.from_json) as fh:
+                v = verdict_from_dict(json.load(fh))
+        except (OSError, ValueError, KeyError) as e:
+            sys.stderr.write(f"validation.verdict: error: cannot read {a.from_json}: {e}\n")
+            return 2
+        print(json.dumps(v.to_dict()) if a.json else markdown(v, classes=a.classes))
+        return 0
+    try:
+        if not a.g:
+            raise ValueError("--g needs at least one value")
+        if int(base["nmax"]) < 1:
+            raise ValueError(f"nmax must be >= 1, got {base['nmax']}")
+        if a.workers < 1:
+            raise ValueError(f"workers must be >= 1, got {a.workers}")
+        if a.dt is not None and not (math.isfinite(a.dt) and a.dt > 0):
+            raise ValueError(f"dt must be > 0, got {a.dt}")
+        t = base["time"]
+        if t is None:  # the real settings: per-g durations
+            t = [REAL_TIME.get(g, REAL_TIME_OTHER) for g in a.g]
+        elif np.ndim(t) and len(t) == 1:
+            t = t[0]
+        v = run_verdict(a.g, base["nmax"], time=t, realizations=base["realizations"],
+                        dt=a.dt, levels=base["levels"], seed=base["seed"], workers=a.workers,
+                        progress=a.progress)
+    except ValueError as e:
+        sys.stderr.write(f"validation.verdict: error: {e}\n")
+        return 2
+    if a.out:
+        with open(a.out, "w") as fh:
+            json.dump(v.to_dict(), fh)
+    if a.json:
+        json.dump(v.to_dict(), sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(markdown(v, classes=a.classes))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
