@@ -172,8 +172,8 @@ def _jackknife(per_real, func):
         return est, np.full_like(est, np.nan)
     loo = (tot[None] - per_real) / (R - 1)
     vals = func(loo)
-    err = np.sqrt((R - 1) / R * np.nansum((vals - vals.mean(0)) ** 2, axis=0))
-    return est, err
+    err = np.sqrt((R - 1) / R * np.sum((vals - vals.mean(0)) ** 2, axis=0))
+    return est, np.where(np.isfinite(est), err, np.nan)
 
 
 def summarize(lattice, var_real, C_class_real, C_shell_real, lag_t, dts, fit_window=(0.0, 2.0)):
