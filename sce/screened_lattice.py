@@ -13,8 +13,8 @@ the equations are eq:disc integ eq.
 
 Method
 ------
-Both sums are FFT convolutions (``sce.kernel``): P = ¼ Σ_a |a×m|⁴ f_a f_{m−a} with f = 1/Γ is
-five products of monomial-weighted transforms (``cross4``), and the Γ-sum is the lattice sum
+Both sums are FFT convolutions: P = ¼ Σ_a |a×m|⁴ f_a f_{m−a} with f = 1/Γ is five convolutions of
+monomial-weighted f with f, each times a monomial of m (``_Cross4``), and the Γ-sum is the lattice sum
 T_W[f] of ``sce.kernel.lattice_sum`` with the general weight W(m) = 1/(|m|⁴ + P(m)).
 Newton–Krylov (GMRES) in the relative variable v = δΓ/Γ with the exact Jacobian–vector product
 
@@ -57,31 +57,36 @@ def _workers(workers):
 class _Cross4:
     """C(f, h)(m) = Σ_a |a×m|⁴ f_a h_{m−a} on the difference grid, with the transforms of f cached.
 
-    Same algebra as ``sce.kernel.cross4_convolve`` (|a×m| = |a×b|, b = m − a, expanded in
-    monomials of a and b), but the five monomial transforms of the fixed f are computed once so
-    that each Jacobian product costs five forward FFTs and one inverse.
+    |a×m|⁴ is expanded in monomials of a and of m (not of a and b = m − a, as in
+    ``sce.kernel.cross4_convolve``):  (a_x m_y − a_y m_x)⁴ = Σ_j C(4,j) (−1)^j a_x^j a_y^{4−j} m_x^{4−j} m_y^j,
+    so C = Σ_j C(4,j)(−1)^j m_x^{4−j} m_y^j [(a_x^j a_y^{4−j} f) ∗ h].  For small m the (a, b) expansion
+    cancels terms ~(n_max²)⁴ f f down to |a×m|⁴ f f and loses ~1e-11 relative at n_max = 128 (it
+    dominated the residual of the lowest modes); here the terms are ~|m|⁴|a|⁴ f f, a factor of a
+    few from the result.  Cost per call: one forward FFT of h and five inverse FFTs.
     """
 
     def __init__(self, f, lat, workers=None):
         self.lat = lat
         self.wk = _workers(workers)
         M = lat.M
-        self.x = lat.nx.astype(float)
-        self.y = lat.ny.astype(float)
+        x = lat.nx.astype(float)
+        y = lat.ny.astype(float)
         f = np.where(lat.mask, f, 0.0)
-        self.F = [sfft.rfft2(self.x**p * self.y ** (4 - p) * f, s=(M, M), workers=self.wk) for p in range(5)]
+        self.Mf = [sfft.rfft2(x**j * y ** (4 - j) * f, s=(M, M), workers=self.wk) for j in range(5)]
+        self.fh = sfft.rfft2(f, s=(M, M), workers=self.wk)
+        mx, my = difference_grid(lat.nmax)
+        self.mono = [_BINOM4[j] * (-1) ** j * mx.astype(float) ** (4 - j) * my.astype(float) ** j for j in range(5)]
 
     def __call__(self, h=None):
         lat, M, K = self.lat, self.lat.M, 4 * self.lat.nmax + 1
         if h is None:
-            H = self.F
+            hh = self.fh
         else:
-            h = np.where(lat.mask, h, 0.0)
-            H = [sfft.rfft2(self.x**p * self.y ** (4 - p) * h, s=(M, M), workers=self.wk) for p in range(5)]
-        acc = np.zeros_like(self.F[0])
+            hh = sfft.rfft2(np.where(lat.mask, h, 0.0), s=(M, M), workers=self.wk)
+        out = np.zeros((K, K))
         for j in range(5):
-            acc += (_BINOM4[j] * (-1) ** (4 - j)) * self.F[j] * H[4 - j]
-        return sfft.irfft2(acc, s=(M, M), workers=self.wk)[:K, :K]
+            out += self.mono[j] * sfft.irfft2(self.Mf[j] * hh, s=(M, M), workers=self.wk)[:K, :K]
+        return out
 
 
 def _m4(nmax):

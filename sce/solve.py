@@ -100,6 +100,10 @@ def build_parser():
                    help=f"solve the discrete lattice SCE even for n_max > {DISCRETE_DEFAULT_MAX} "
                         f"(it runs by default for n_max <= {DISCRETE_DEFAULT_MAX})")
     d.add_argument("--no-discrete", dest="discrete", action="store_false", help="skip the discrete lattice solve")
+    p.add_argument("--theory", choices=("sce", "scsa", "both"), default="sce",
+                   help="'sce' (default): the paper's first-order self-consistent expansion; 'scsa': the screened "
+                        "theory, where the bare vertex 1/|m|^4 becomes 1/(|m|^4 + P(m)) with the bubble P (beyond the "
+                        "paper; see sce.screened); 'both': side by side. The SCSA continuum solve takes ~10 s")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--plot", metavar="FILE.png",
                    help="draw Γ/n³ and the structure factor 1/(2Γ) on log axes with n^-3 and n^-4 guides")
@@ -185,6 +189,9 @@ def compute(args):
         m["gamma_discrete_shell"] = float(disc["solution"].shell[int(k) - 1]) if on else None
         # like for like: the harmonic mean of the continuous Γ(|n|) over the same shell modes
         m["shell_discrete_over_continuous"] = float(disc["solution"].ratio_continuous[int(k) - 1]) if on else None
+    out["theory"] = args.theory
+    if args.theory != "sce":
+        _add_scsa(out, args, g, nmax, n_arr, disc["solution"] is not None)
     if sheet is not None:
         out["physical"] = sheet.to_json(n_arr, np.atleast_1d(gam))
         out["_sheet"] = sheet
@@ -208,6 +215,28 @@ def _discrete(args, g, nmax, sol):
     note = (f"discrete SCE (eq:disc integ eq) on the {args.lattice} lattice: residual {ls.residual:.1e}, "
             f"{ls.iterations} Newton iterations, {ls.elapsed:.2f} s")
     return {"lattice": args.lattice, "note": note, "fit": fit, "solution": ls}
+
+
+def _add_scsa(out, args, g, nmax, n_arr, with_lattice):
+    """The screened theory's values beside the SCE's keys (``gamma_scsa_*``)."""
+    from .screened import solve_screened_continuous, solve_screened_lattice
+
+    if not math.isfinite(nmax) and g == 0:
+        raise ValueError("the screened theory has no solution for g = 0 without a cut-off (the bubble diverges)")
+    lo, hi = float(n_arr.min()), float(n_arr.max())
+    if hi <= lo:
+        lo, hi = lo / 2, hi * 2
+    cont = solve_screened_continuous(g, float(nmax), n_range=(lo, hi))
+    gc = np.atleast_1d(cont.gamma(n_arr))
+    lat = solve_screened_lattice(g, int(nmax), args.lattice) if with_lattice else None
+    out["scsa"] = {"continuous_residual": float(cont.residual),
+                   "discrete_residual": None if lat is None else float(lat.residual)}
+    for m, v in zip(out["modes"], gc):
+        m["gamma_scsa_continuous"] = float(v)
+        k = m["n"]
+        on = lat is not None and float(k).is_integer() and 1 <= k <= nmax
+        m["gamma_scsa_discrete_axis"] = float(lat.axis[int(k) - 1]) if on else None
+        m["gamma_scsa_discrete_shell"] = float(lat.shell[int(k) - 1]) if on else None
 
 
 def _fmt(v, spec=".6g"):
@@ -234,6 +263,31 @@ def format_table(out):
                      f"n_c = {_fmt(fd['n_c'])};  Gamma_shell = harmonic mean over round(|n|) = n "
                      f"(what a simulation's shell average measures), Gamma_axis = Γ at mode (n, 0), shell/cont = Gamma_shell over "
                      f"the harmonic mean of the continuous Γ(|n|) over the same modes")
+    theory = out.get("theory", "sce")
+    if theory != "sce":
+        lines.append("# SCSA (screened theory, beyond the paper): Γ_n = g|n|⁴ + ½ Σ |n×ℓ|⁴/(Γ_ℓ[|n−ℓ|⁴ + P(n−ℓ)]), "
+                     "P(m) = ¼ Σ |a×m|⁴/(Γ_a Γ_{m−a})")
+    if theory == "scsa":
+        lines.append(f"{'n':>10} {'SCSA_cont':>16} {'1/(2Gamma)':>14}"
+                     + (f" {'SCSA_shell':>16} {'SCSA_axis':>16}" if disc else ""))
+        for m in out["modes"]:
+            row = f"{m['n']:>10g} {m['gamma_scsa_continuous']:>16.10g} {0.5 / m['gamma_scsa_continuous']:>14.6e}"
+            if disc:
+                sh, ax = m["gamma_scsa_discrete_shell"], m["gamma_scsa_discrete_axis"]
+                row += f" {sh:>16.10g} {ax:>16.10g}" if sh is not None else f" {'-':>16} {'-':>16}"
+            lines.append(row)
+        return "\n".join(lines)
+    if theory == "both":
+        lines.append(f"{'n':>10} {'SCE_cont':>16} {'SCSA_cont':>16}"
+                     + (f" {'SCE_shell':>16} {'SCSA_shell':>16} {'SCSA/SCE':>9}" if disc else ""))
+        for m in out["modes"]:
+            row = f"{m['n']:>10g} {m['gamma_continuous']:>16.10g} {m['gamma_scsa_continuous']:>16.10g}"
+            if disc:
+                sh, ss = m["gamma_discrete_shell"], m["gamma_scsa_discrete_shell"]
+                row += (f" {sh:>16.10g} {ss:>16.10g} {ss / sh:>9.5f}" if sh is not None
+                        else f" {'-':>16} {'-':>16} {'-':>9}")
+            lines.append(row)
+        return "\n".join(lines)
     lines.append(f"{'n':>10} {'Gamma_cont':>16} {'1/(2Gamma)':>14} {'dlnG/dlnn':>10}"
                  + (f" {'Gamma_shell':>16} {'Gamma_axis':>16} {'shell/cont':>10}" if disc else ""))
     sheet = out.get("_sheet")

@@ -133,3 +133,28 @@ def test_discrete_disk_and_skips(capsys):
     assert out["lattice"] is None and out["modes"][0]["gamma_discrete_axis"] is None
     assert main(["--g", "0.1", "--nmax", "300", "--n", "1,2"]) == 0
     assert "--discrete runs it" in capsys.readouterr().out
+
+
+def test_theory_both_json(capsys):
+    from sce.screened import solve_screened_lattice
+
+    assert main(["--g", "0.5", "--nmax", "4", "--theory", "both", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["theory"] == "both"
+    lat = solve_screened_lattice(0.5, 4, "box")
+    for m in out["modes"]:
+        k = int(m["n"])
+        assert m["gamma_scsa_discrete_shell"] == pytest.approx(float(lat.shell[k - 1]), rel=1e-10)
+        assert m["gamma_scsa_discrete_axis"] == pytest.approx(float(lat.axis[k - 1]), rel=1e-10)
+        # screening lowers Γ: the SCSA lies below the SCE on every shell and in the continuum
+        assert m["gamma_scsa_discrete_shell"] < m["gamma_discrete_shell"]
+        assert m["gamma_scsa_continuous"] < m["gamma_continuous"]
+    assert main(["--g", "0.5", "--nmax", "4", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["theory"] == "sce"
+
+
+def test_theory_bad_input():
+    r = run("--g", "0", "--nmax", "inf", "--theory", "scsa")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    r = run("--g", "0.1", "--theory", "screened")
+    assert r.returncode == 2

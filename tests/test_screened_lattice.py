@@ -82,8 +82,11 @@ def test_bubble_equals_triple_sum(kind, rng):
         Gb = np.where(ok, gam[np.clip(bx, -nmax, nmax) + nmax, np.clip(by, -nmax, nmax) + nmax], 1.0)
         ref = 0.25 * np.sum(np.where(ok, (nx * my - ny * mx).astype(float) ** 4 / (G * Gb), 0.0))
         got = P[mx + 2 * nmax, my + 2 * nmax]
+        m4 = float(mx * mx + my * my) ** 2
         if ref == 0:
-            assert abs(got) < 1e-14 * np.max(np.abs(P))
+            # a single parallel pair: the exact zero comes out of cancelling terms of size ~|m|⁴|a|⁴ff;
+            # P enters only through |m|⁴ + P, so |m|⁴ is the scale of its absolute error
+            assert abs(got) < 1e-14 * m4
         else:
             assert got == pytest.approx(ref, rel=1e-12)
 
