@@ -27,7 +27,7 @@ def power_coeffs(expr, var, exps):
                 out[ee] += c
                 break
         else:
-            raise ValueError(f"unexpected power {p}")
+            raise ValueError(f"unexpected power {e}")
     return {e: sp.simplify(c) for e, c in out.items()}
 
 

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ConvergenceError
+from .errors import ConvergenceError, check_g
 
 __all__ = [
     "GAMMA_C",
@@ -436,12 +436,7 @@ class ContinuousSolution:
 
 
 def _check_g_nmax(g, nmax):
-    try:
-        g = float(g)
-    except (TypeError, ValueError):
-        raise ValueError(f"g must be a real number, got {g!r}") from None
-    if not math.isfinite(g) or g < 0:
-        raise ValueError(f"g must be finite and >= 0, got {g!r}")
+    g = check_g(g)
     try:
         nmax = float(nmax)
     except (TypeError, ValueError):

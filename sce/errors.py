@@ -1,4 +1,5 @@
-"""Exceptions shared by the solvers."""
+"""Exceptions and input checks shared by the solvers."""
+import math
 
 
 class ConvergenceError(RuntimeError):
@@ -16,3 +17,14 @@ class ConvergenceError(RuntimeError):
         super().__init__(f"{message} (residual {residual:.3e} after {iterations} iterations)")
         self.residual = float(residual)
         self.iterations = int(iterations)
+
+
+def check_g(g):
+    """The coupling g as a float; ValueError unless it is a finite real number >= 0."""
+    try:
+        g = float(g)
+    except (TypeError, ValueError):
+        raise ValueError(f"g must be a real number, got {g!r}") from None
+    if not math.isfinite(g) or g < 0:
+        raise ValueError(f"g must be finite and >= 0, got {g!r}")
+    return g

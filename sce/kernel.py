@@ -448,7 +448,7 @@ def lattice_sum_direct(f, lat, w=None):
 def convolve(a, b, lat, workers=None):
     """Linear convolution (a ∗ b)(m) = Σ_ℓ a_ℓ b_{m−ℓ} of two lattice arrays (full grids, unmasked),
     returned on the (4n_max+1)² difference grid."""
-    L, M, K = lat.side, lat.M, 4 * lat.nmax + 1
+    M, K = lat.M, 4 * lat.nmax + 1
     wk = _workers(workers, lat.M)
     ah = sfft.rfft2(np.asarray(a, float), s=(M, M), workers=wk)
     bh = sfft.rfft2(np.asarray(b, float), s=(M, M), workers=wk)

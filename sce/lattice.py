@@ -25,14 +25,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ConvergenceError
+from .errors import ConvergenceError, check_g
 
-try:
-    from .continuous import solve_continuous
-except ImportError:  # pragma: no cover - the continuous solver ships with the package
-    solve_continuous = None
+from .continuous import solve_continuous
 from .kernel import (
-    Lattice,
     first_order_sum,
     get_lattice,
     lattice_sum,
@@ -53,7 +49,7 @@ def continuous_guess(g, lat, continuous=None):
     n = np.sqrt(lat.n2.astype(float))
     nmax = lat.nmax
     sol = continuous
-    if sol is None and solve_continuous is not None:
+    if sol is None:
         sol = solve_continuous(g, nmax)
     out = np.full(lat.shape, np.nan)
     pos = n > 0
@@ -247,16 +243,6 @@ def _gmres(matvec, b, rtol, restart, maxiter):
     return x, nmv
 
 
-def _check_g(g):
-    try:
-        g = float(g)
-    except (TypeError, ValueError):
-        raise ValueError(f"g must be a real number, got {g!r}") from None
-    if not math.isfinite(g) or g < 0:
-        raise ValueError(f"g must be finite and >= 0, got {g!r}")
-    return g
-
-
 def solve_lattice(
     g,
     nmax,
@@ -298,7 +284,7 @@ def solve_lattice(
     LatticeSolution
     """
     t0 = time.perf_counter()
-    g = _check_g(g)
+    g = check_g(g)
     lat = get_lattice(nmax, lattice)
     nmax = lat.nmax
     if not (isinstance(tol, (int, float)) and 0 < tol < 1):

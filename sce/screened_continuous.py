@@ -50,7 +50,7 @@ from scipy.optimize import newton_krylov
 from scipy.optimize import NoConvergence
 from scipy.special import expit
 
-from .errors import ConvergenceError
+from .errors import ConvergenceError, check_g
 
 __all__ = ["ScreenedContinuousSolution", "solve_screened_continuous", "ETA_SCSA"]
 
@@ -503,12 +503,7 @@ class ScreenedContinuousSolution:
 
 
 def _check(g, nmax):
-    try:
-        g = float(g)
-    except (TypeError, ValueError):
-        raise ValueError(f"g must be a real number, got {g!r}") from None
-    if not math.isfinite(g) or g < 0:
-        raise ValueError(f"g must be finite and >= 0, got {g!r}")
+    g = check_g(g)
     try:
         nmax = float(nmax)
     except (TypeError, ValueError):
@@ -569,17 +564,14 @@ def solve_screened_continuous(g, nmax=math.inf, *, n_range=None, h=None, order=8
     disc = _Disc(u0, N, h, finite, s=s, order=order, n_ang=n_ang, i_one=i_one, dmin=-int(round(14 / h)))
     x = disc.x
     # start: the bare SCE continuum solution (eq:cont integ eq)
-    try:
-        from .continuous import solve_continuous
+    from .continuous import solve_continuous
 
-        bare = solve_continuous(g, nmax)
-        xx = np.minimum(x, 1.0) if finite else x
-        G0 = np.asarray(bare.gamma(xx * scale), float) / scale**3
-        if finite:
-            G0 = G0 + forcing * (x**4 - xx**4)
-        lny0 = np.log(G0 / x**3)
-    except Exception:  # pragma: no cover - fallback start
-        lny0 = np.log(math.sqrt(math.pi / 2) + forcing * x)
+    bare = solve_continuous(g, nmax)
+    xx = np.minimum(x, 1.0) if finite else x
+    G0 = np.asarray(bare.gamma(xx * scale), float) / scale**3
+    if finite:
+        G0 = G0 + forcing * (x**4 - xx**4)
+    lny0 = np.log(G0 / x**3)
 
     def F(lny):
         y, _ = disc.rhs(lny, forcing, screened)

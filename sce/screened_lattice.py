@@ -27,7 +27,6 @@ lowers.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -35,7 +34,7 @@ import numpy as np
 import scipy.fft as sfft
 from scipy.sparse.linalg import LinearOperator, gmres
 
-from .errors import ConvergenceError
+from .errors import ConvergenceError, check_g
 from .kernel import difference_grid, get_lattice, kernel_fft, lattice_sum, shell_index
 
 __all__ = [
@@ -234,16 +233,6 @@ def _shell_stats(gamma, nmax, kind, kmax=None):
         }
 
 
-def _check_g(g):
-    try:
-        g = float(g)
-    except (TypeError, ValueError):
-        raise ValueError(f"g must be a real number, got {g!r}") from None
-    if not math.isfinite(g) or g < 0:
-        raise ValueError(f"g must be finite and >= 0, got {g!r}")
-    return g
-
-
 def solve_screened_lattice(
     g,
     nmax,
@@ -276,7 +265,7 @@ def solve_screened_lattice(
     ScreenedLatticeSolution
     """
     t0 = time.perf_counter()
-    g = _check_g(g)
+    g = check_g(g)
     lat = get_lattice(nmax, lattice)
     nmax = lat.nmax
     if not (isinstance(tol, (int, float)) and 0 < tol < 1):

@@ -89,18 +89,13 @@ def continuous_gamma(g: float, nmax: int, n: np.ndarray) -> np.ndarray:
 
 
 def continuous_scsa_gamma(g: float, nmax: int, n: np.ndarray):
-    """Γ(n) of the continuum SCSA (``sce.screened.solve_screened_continuous``), or None if the
-    module or the solve is not available (the line is then omitted)."""
-    try:
-        from sce.screened import solve_screened_continuous  # noqa: PLC0415 -- optional module
-    except ImportError:
-        return None
-    try:
-        n = np.asarray(n, float)
-        sol = solve_screened_continuous(float(g), float(nmax), n_range=(float(n.min()), float(n.max())))
-        return np.asarray(sol.gamma(n), float)
-    except Exception:  # noqa: BLE001 -- a theory line is optional; its absence is visible in the figure
-        return None
+    """Γ(n) of the continuum SCSA (``sce.screened.solve_screened_continuous``); a failed solve
+    raises, and ``all_theories`` reports it in the report instead of drawing a line."""
+    from sce.screened import solve_screened_continuous
+
+    n = np.asarray(n, float)
+    sol = solve_screened_continuous(float(g), float(nmax), n_range=(float(n.min()), float(n.max())))
+    return np.asarray(sol.gamma(n), float)
 
 
 def all_theories(g: float, nmax: int) -> tuple[dict, dict]:
