@@ -58,6 +58,8 @@ __all__ = [
     "first_order_sum",
     "first_order_sum_integral",
     "shell_index",
+    "shell_stats",
+    "Cross4",
     "LATTICES",
 ]
 
@@ -455,31 +457,47 @@ def convolve(a, b, lat, workers=None):
     return sfft.irfft2(ah * bh, s=(M, M), workers=wk)[:K, :K]
 
 
+class Cross4:
+    """C(f, h)(m) = Σ_a |a×m|⁴ f_a h_{m−a} on the difference grid, with the transforms of f cached.
+
+    |a×m|⁴ is expanded in monomials of a and of m (not of a and b = m − a):  (a_x m_y − a_y m_x)⁴ = Σ_j C(4,j) (−1)^j a_x^j a_y^{4−j} m_x^{4−j} m_y^j,
+    so C = Σ_j C(4,j)(−1)^j m_x^{4−j} m_y^j [(a_x^j a_y^{4−j} f) ∗ h].  For small m the (a, b) expansion
+    cancels terms ~(n_max²)⁴ f f down to |a×m|⁴ f f and loses ~1e-11 relative at n_max = 128 (it
+    dominated the residual of the lowest modes); here the terms are ~|m|⁴|a|⁴ f f, a factor of a
+    few from the result.  Cost per call: one forward FFT of h and five inverse FFTs.
+    """
+
+    def __init__(self, f, lat, workers=None):
+        self.lat = lat
+        self.wk = _workers(workers, lat.M)
+        M = lat.M
+        x = lat.nx.astype(float)
+        y = lat.ny.astype(float)
+        f = np.where(lat.mask, f, 0.0)
+        self.Mf = [sfft.rfft2(x**j * y ** (4 - j) * f, s=(M, M), workers=self.wk) for j in range(5)]
+        self.fh = sfft.rfft2(f, s=(M, M), workers=self.wk)
+        mx, my = difference_grid(lat.nmax)
+        self.mono = [_BINOM4[j] * (-1) ** j * mx.astype(float) ** (4 - j) * my.astype(float) ** j for j in range(5)]
+
+    def __call__(self, h=None):
+        lat, M, K = self.lat, self.lat.M, 4 * self.lat.nmax + 1
+        if h is None:
+            hh = self.fh
+        else:
+            hh = sfft.rfft2(np.where(lat.mask, h, 0.0), s=(M, M), workers=self.wk)
+        out = np.zeros((K, K))
+        for j in range(5):
+            out += self.mono[j] * sfft.irfft2(self.Mf[j] * hh, s=(M, M), workers=self.wk)[:K, :K]
+        return out
+
+
 def cross4_convolve(f, lat, h=None, workers=None):
     r"""C(m) = Σ_a |a×m|⁴ f_a h_{m−a} on the difference grid, a and m − a on the lattice (≠ 0).
 
     The bubble of the screened theory (issue 8) is P(m) = ¼ cross4_convolve(1/Γ, lat).
-    Since |a×m| = |a×b| with b = m − a, |a×b|⁴ = Σ_j C(4,j) (−1)^{4−j} (a_x^j a_y^{4−j}) (b_y^j b_x^{4−j}),
-    i.e. five products of monomial-weighted transforms and one inverse FFT
-    (five forward FFTs when h is f, ten otherwise).  Output index [m_x+2n_max, m_y+2n_max].
+    Output index [m_x+2n_max, m_y+2n_max].  See :class:`Cross4` (which caches the transforms of f).
     """
-    f = _masked(f, lat)
-    same = h is None
-    h = f if same else _masked(h, lat)
-    M, K = lat.M, 4 * lat.nmax + 1
-    wk = _workers(workers, lat.M)
-    x = lat.nx.astype(float)
-    y = lat.ny.astype(float)
-    # F[p] = FFT[x^p y^{4−p} f]; H[p] likewise for h
-    F = [sfft.rfft2(x**p * y ** (4 - p) * f, s=(M, M), workers=wk) for p in range(5)]
-    H = F if same else [sfft.rfft2(x**p * y ** (4 - p) * h, s=(M, M), workers=wk) for p in range(5)]
-    acc = np.zeros_like(F[0])
-    for j in range(5):
-        # a-part x^j y^{4−j} (index p = j), b-part x^{4−j} y^j (index p = 4 − j)
-        acc += (_BINOM4[j] * (-1) ** (4 - j)) * F[j] * H[4 - j]
-    out = sfft.irfft2(acc, s=(M, M), workers=wk)
-    # a + b = m ranges over [−2n_max, 2n_max] with index a+b+2n_max (both arrays start at −n_max)
-    return out[:K, :K]
+    return Cross4(_masked(f, lat), lat, workers)(None if h is None else _masked(h, lat))
 
 
 def cross4_convolve_direct(f, lat, h=None):
@@ -535,3 +553,47 @@ def first_order_sum_integral(n, nmax=math.inf):
 def shell_index(lat):
     """Shell number k = round(|n|) of every grid point (ties |n| = k + ½ cannot occur for integer n)."""
     return np.rint(np.sqrt(lat.n2.astype(float))).astype(int)
+
+
+def shell_stats(gamma, lat, kmax=None, gamma_cont=None):
+    """Per-shell statistics of a lattice array Γ for shells k = 1..kmax (default n_max).
+
+    Shell k is the modes with round(|n|) = k.  Returns a dict of arrays: k, count, shell (the
+    harmonic mean 1/(2·mean of 1/(2Γ)), what a simulation's shell-averaged structure factor
+    measures), anisotropy (max/min), and, when ``gamma_cont`` is given, continuous (its harmonic
+    mean over the same modes) and ratio = shell/continuous.  Shells with no mode give NaN.
+    """
+    nmax = lat.nmax
+    k = shell_index(lat)
+    m = lat.mask
+    kk = k[m]
+    top = int(kk.max())
+    kmax = nmax if kmax is None else int(kmax)
+    if kmax < 1 or kmax > top:
+        raise ValueError(f"kmax must be in 1..{top} for this lattice")
+    nb = top + 1
+    cnt = np.bincount(kk, minlength=nb).astype(float)
+    inv = np.bincount(kk, weights=1.0 / gamma[m], minlength=nb)
+    gmax = np.full(nb, -np.inf)
+    gmin = np.full(nb, np.inf)
+    np.maximum.at(gmax, kk, gamma[m])
+    np.minimum.at(gmin, kk, gamma[m])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        shell = cnt / inv
+        aniso = gmax / gmin
+        if gamma_cont is not None:
+            cinv = np.bincount(kk, weights=1.0 / gamma_cont[m], minlength=nb)
+            cont = cnt / cinv
+        else:
+            cont = np.full(nb, np.nan)
+    sl = slice(1, kmax + 1)
+    empty = cnt[sl] == 0
+    res = {
+        "k": np.arange(1, kmax + 1),
+        "count": cnt[sl].astype(int),
+        "shell": np.where(empty, np.nan, shell[sl]),
+        "anisotropy": np.where(empty, np.nan, aniso[sl]),
+        "continuous": np.where(empty, np.nan, cont[sl]),
+    }
+    res["ratio"] = res["shell"] / res["continuous"]
+    return res

@@ -32,7 +32,7 @@ from .kernel import (
     first_order_sum,
     get_lattice,
     lattice_sum,
-    shell_index,
+    shell_stats,
     symmetrize,
 )
 
@@ -153,44 +153,7 @@ class LatticeSolution:
         continuous (harmonic mean of continuous Γ(|n|), continued beyond n_max as in
         ``continuous_guess``), ratio.  Shells with no mode give NaN.
         """
-        return _shell_stats(self.gamma, self._gamma_continuous, self.nmax, self.lattice, kmax)
-
-
-def _shell_stats(gamma, gamma_cont, nmax, kind, kmax=None):
-    lat = get_lattice(nmax, kind)
-    k = shell_index(lat)
-    m = lat.mask
-    kk = k[m]
-    top = int(kk.max())
-    kmax = nmax if kmax is None else int(kmax)
-    if kmax < 1 or kmax > top:
-        raise ValueError(f"kmax must be in 1..{top} for this lattice")
-    nb = top + 1
-    cnt = np.bincount(kk, minlength=nb).astype(float)
-    inv = np.bincount(kk, weights=1.0 / gamma[m], minlength=nb)
-    gmax = np.full(nb, -np.inf)
-    gmin = np.full(nb, np.inf)
-    np.maximum.at(gmax, kk, gamma[m])
-    np.minimum.at(gmin, kk, gamma[m])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        shell = cnt / inv
-        aniso = gmax / gmin
-        if gamma_cont is not None:
-            cinv = np.bincount(kk, weights=1.0 / gamma_cont[m], minlength=nb)
-            cont = cnt / cinv
-        else:
-            cont = np.full(nb, np.nan)
-    sl = slice(1, kmax + 1)
-    empty = cnt[sl] == 0
-    res = {
-        "k": np.arange(1, kmax + 1),
-        "count": cnt[sl].astype(int),
-        "shell": np.where(empty, np.nan, shell[sl]),
-        "anisotropy": np.where(empty, np.nan, aniso[sl]),
-        "continuous": np.where(empty, np.nan, cont[sl]),
-    }
-    res["ratio"] = res["shell"] / res["continuous"]
-    return res
+        return shell_stats(self.gamma, get_lattice(self.nmax, self.lattice), kmax, self._gamma_continuous)
 
 
 def _dot_rows(V, w):
@@ -368,7 +331,7 @@ def solve_lattice(
         )
     gamma = np.where(mask, gam, np.nan)
     gcont = np.where(mask, gcont, np.nan)
-    st = _shell_stats(gamma, gcont if csol is not None else None, nmax, lat.kind)
+    st = shell_stats(gamma, lat, None, gcont if csol is not None else None)
     axis = gamma[nmax + 1 :, nmax].copy()
     for a in (gamma, axis):
         a.setflags(write=False)

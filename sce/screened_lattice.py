@@ -31,11 +31,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.fft as sfft
 from scipy.sparse.linalg import LinearOperator, gmres
 
 from .errors import ConvergenceError, check_g
-from .kernel import difference_grid, get_lattice, kernel_fft, lattice_sum, shell_index
+from .kernel import Cross4, difference_grid, get_lattice, kernel_fft, lattice_sum, shell_stats
 
 __all__ = [
     "ScreenedLatticeSolution",
@@ -43,50 +42,6 @@ __all__ = [
     "bubble_lattice",
     "residual_screened_lattice",
 ]
-
-_BINOM4 = (1, 4, 6, 4, 1)
-
-
-def _workers(workers):
-    import os
-
-    return min(2, os.cpu_count() or 1) if workers is None else int(workers)
-
-
-class _Cross4:
-    """C(f, h)(m) = Σ_a |a×m|⁴ f_a h_{m−a} on the difference grid, with the transforms of f cached.
-
-    |a×m|⁴ is expanded in monomials of a and of m (not of a and b = m − a, as in
-    ``sce.kernel.cross4_convolve``):  (a_x m_y − a_y m_x)⁴ = Σ_j C(4,j) (−1)^j a_x^j a_y^{4−j} m_x^{4−j} m_y^j,
-    so C = Σ_j C(4,j)(−1)^j m_x^{4−j} m_y^j [(a_x^j a_y^{4−j} f) ∗ h].  For small m the (a, b) expansion
-    cancels terms ~(n_max²)⁴ f f down to |a×m|⁴ f f and loses ~1e-11 relative at n_max = 128 (it
-    dominated the residual of the lowest modes); here the terms are ~|m|⁴|a|⁴ f f, a factor of a
-    few from the result.  Cost per call: one forward FFT of h and five inverse FFTs.
-    """
-
-    def __init__(self, f, lat, workers=None):
-        self.lat = lat
-        self.wk = _workers(workers)
-        M = lat.M
-        x = lat.nx.astype(float)
-        y = lat.ny.astype(float)
-        f = np.where(lat.mask, f, 0.0)
-        self.Mf = [sfft.rfft2(x**j * y ** (4 - j) * f, s=(M, M), workers=self.wk) for j in range(5)]
-        self.fh = sfft.rfft2(f, s=(M, M), workers=self.wk)
-        mx, my = difference_grid(lat.nmax)
-        self.mono = [_BINOM4[j] * (-1) ** j * mx.astype(float) ** (4 - j) * my.astype(float) ** j for j in range(5)]
-
-    def __call__(self, h=None):
-        lat, M, K = self.lat, self.lat.M, 4 * self.lat.nmax + 1
-        if h is None:
-            hh = self.fh
-        else:
-            hh = sfft.rfft2(np.where(lat.mask, h, 0.0), s=(M, M), workers=self.wk)
-        out = np.zeros((K, K))
-        for j in range(5):
-            out += self.mono[j] * sfft.irfft2(self.Mf[j] * hh, s=(M, M), workers=self.wk)[:K, :K]
-        return out
-
 
 def _m4(nmax):
     mx, my = difference_grid(nmax)
@@ -102,7 +57,7 @@ def bubble_lattice(gamma, nmax, lattice="box", workers=None):
     """
     lat = get_lattice(nmax, lattice)
     f = np.where(lat.mask, 1.0 / np.where(lat.mask, gamma, 1.0), 0.0)
-    P = 0.25 * _Cross4(f, lat, workers)()
+    P = 0.25 * Cross4(f, lat, workers)()
     P[2 * lat.nmax, 2 * lat.nmax] = 0.0
     return P
 
@@ -203,34 +158,7 @@ class ScreenedLatticeSolution:
 
     def shell_stats(self, kmax=None):
         """Per-shell k, count, shell (harmonic mean), anisotropy for k = 1..kmax (default n_max)."""
-        return _shell_stats(self.gamma, self.nmax, self.lattice, kmax)
-
-
-def _shell_stats(gamma, nmax, kind, kmax=None):
-    lat = get_lattice(nmax, kind)
-    k = shell_index(lat)
-    kk = k[lat.mask]
-    top = int(kk.max())
-    kmax = nmax if kmax is None else int(kmax)
-    if kmax < 1 or kmax > top:
-        raise ValueError(f"kmax must be in 1..{top} for this lattice")
-    nb = top + 1
-    gv = gamma[lat.mask]
-    cnt = np.bincount(kk, minlength=nb).astype(float)
-    inv = np.bincount(kk, weights=1.0 / gv, minlength=nb)
-    gmax = np.full(nb, -np.inf)
-    gmin = np.full(nb, np.inf)
-    np.maximum.at(gmax, kk, gv)
-    np.minimum.at(gmin, kk, gv)
-    sl = slice(1, kmax + 1)
-    empty = cnt[sl] == 0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return {
-            "k": np.arange(1, kmax + 1),
-            "count": cnt[sl].astype(int),
-            "shell": np.where(empty, np.nan, cnt[sl] / inv[sl]),
-            "anisotropy": np.where(empty, np.nan, gmax[sl] / gmin[sl]),
-        }
+        return shell_stats(self.gamma, get_lattice(self.nmax, self.lattice), kmax)
 
 
 def solve_screened_lattice(
@@ -293,7 +221,7 @@ def solve_screened_lattice(
     def state(gm):
         """Residual and the pieces the Jacobian reuses."""
         f = sym(np.where(mask, 1.0 / gm, 0.0))
-        c4 = _Cross4(f, lat, workers) if screened else None
+        c4 = Cross4(f, lat, workers) if screened else None
         P = 0.25 * c4() if screened else zeroP
         P[2 * nmax, 2 * nmax] = 0.0
         W = _weight(P, nmax)
@@ -359,7 +287,7 @@ def solve_screened_lattice(
             + (f": {msg}" if msg else ""), residual=res, iterations=it)
     P = st[2].copy()
     gamma = np.where(mask, gam, np.nan)
-    sst = _shell_stats(gamma, nmax, lat.kind)
+    sst = shell_stats(gamma, lat)
     mx, my = difference_grid(nmax)
     P_axis = P[2 * nmax + 1:, 2 * nmax].copy()
     ms = np.arange(1, 2 * nmax + 1, dtype=float)
