@@ -25,26 +25,30 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser():
     p = _Parser(prog="python -m validation.simulate", description=__doc__.split("\n\n")[1])
-    p.add_argument("--g", type=float, required=True)
-    p.add_argument("--nmax", type=int, required=True)
+    p.add_argument("--g", type=float, required=True, help="the coupling g of eq:langevin equ nondim (>= 0)")
+    p.add_argument("--nmax", type=int, required=True,
+                   help="modes |n_x|,|n_y| <= n_max (a (2n_max+1)^2 lattice; the paper uses 20)")
     d = p.add_mutually_exclusive_group()
-    d.add_argument("--time", type=float, default=None, help="measured duration after burn-in")
+    d.add_argument("--time", type=float, default=None, help="measured duration after burn-in (bar time units; default: the paper's rule, 4x the smallest power of 2 above 1/(1+g))")
     d.add_argument("--steps", type=int, default=None, help="measured steps after burn-in")
-    p.add_argument("--dt", type=float, default=None)
-    p.add_argument("--realizations", type=int, default=8)
-    p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--integrator", choices=["etd", "euler"], default="etd")
-    p.add_argument("--dealias", choices=["exact", "aliased"], default="exact")
+    p.add_argument("--dt", type=float, default=None,
+                   help="time step (default: etd, the largest power of 2 <= 0.1/max(Γ_SCE - g|n|^4); euler, the paper's rule)")
+    p.add_argument("--realizations", type=int, default=8, help="independent realizations R (batched; errors from their spread)")
+    p.add_argument("--workers", type=int, default=1, help="processes (results do not depend on it)")
+    p.add_argument("--seed", type=int, default=0, help="root seed: realization i uses SeedSequence(seed).spawn(R)[i]")
+    p.add_argument("--integrator", choices=["etd", "euler"], default="etd",
+                   help="etd: exact linear part + exact OU noise (default); euler: the paper's forward Euler-Maruyama")
+    p.add_argument("--dealias", choices=["exact", "aliased"], default="exact",
+                   help="exact: products on a >= (4n_max+1)^2 grid, equal to the lattice sum (default); aliased: on the (2n_max+1)^2 grid as a plain pseudo-spectral code")
     p.add_argument("--operator", choices=["sce", "bare"], default=None,
                    help="etd linear operator (default sce; bare for --linear)")
-    p.add_argument("--linear", action="store_true")
+    p.add_argument("--linear", action="store_true", help="switch the nonlinear term off (exact OU check)")
     p.add_argument("--richardson", action="store_true",
                    help="also run dt/2 and extrapolate the statics: 2 X(dt/2) - X(dt)")
     p.add_argument("--burn-in", type=float, default=None, help="burn-in time (default 2/(1+g))")
-    p.add_argument("--out", default=None)
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--out", default=None, help="write FILE.npz (parameters, seed, version, statistics, C(t)); checkpoints FILE.ckpt/ while running")
+    p.add_argument("--json", action="store_true", help="print a JSON summary (shells and |n|^2 classes)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     return p
 
 
