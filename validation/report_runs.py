@@ -88,6 +88,9 @@ def resolved(run: Run) -> dict:
         spec = dict(g=run.g, nmax=run.nmax, **p)
     else:
         raise ValueError(f"unknown run kind {run.kind!r}")
+    # derived floats (e.g. the SCE rate bound behind the default dt) enter the key rounded, so that
+    # a round-off change in a solver does not orphan the cache
+    spec = {k: (float(f"{v:.10g}") if isinstance(v, float) else v) for k, v in spec.items()}
     spec["kind"] = run.kind
     spec["version"] = _version()
     spec["cache_version"] = CACHE_VERSION
