@@ -315,9 +315,8 @@ def test_cli_bad_input(tmp_path, args):
     assert len(p.stderr.strip().splitlines()) == 1 and "error" in p.stderr
 
 
-@pytest.mark.slow
 def test_quick_report(tmp_path):
-    """The --quick report (~1-2 min on two cores): files and numbers."""
+    """The --quick report (~1 min on two idle cores; budget 5 min): files and numbers."""
     out = str(tmp_path / "q")
     p = subprocess.run([sys.executable, "-m", "validation.report", "--quick", "--out", out, "--no-progress"],
                        cwd=ROOT, capture_output=True, text=True, timeout=900)
