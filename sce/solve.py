@@ -338,11 +338,19 @@ def plot(out, sol, path):
     plt.close(fig)
 
 
+def _emit(text):
+    try:
+        print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:  # e.g. `| head`: the reader left, which is not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+
+
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.material is not None and args.material.strip().lower() == "list":
-        print(list_materials())
+        _emit(list_materials())
         return 0
     try:
         if args.plot:
@@ -354,10 +362,9 @@ def main(argv=None):
         parser.exit(2, f"{PROG}: error: {e}\n")
     except ConvergenceError as e:
         parser.exit(1, f"{PROG}: solver did not converge: {e}\n")
-    if args.json:
-        print(json.dumps({k: v for k, v in out.items() if not k.startswith("_")}, indent=1, allow_nan=False))
-    else:
-        print(format_table(out))
+    text = (json.dumps({k: v for k, v in out.items() if not k.startswith("_")}, indent=1, allow_nan=False)
+            if args.json else format_table(out))
+    _emit(text)
     return 0
 
 
