@@ -69,8 +69,35 @@ def residual_lattice(gamma, g, lat, symmetric=False, workers=None):
     return np.where(lat.mask, (gam - rhs) / gam, np.nan)
 
 
+class ModeAccess:
+    """Γ at lattice modes, for the solution objects of the bare and the screened lattice solvers
+    (which have ``gamma`` on the (2n_max+1)² grid, ``nmax`` and ``lattice``)."""
+
+    def gamma_at(self, nx, ny):
+        """Γ at mode(s) (nx, ny), vectorised; ValueError if a mode is not on the lattice or is 0."""
+        nx = np.asarray(nx)
+        ny = np.asarray(ny)
+        if not (np.issubdtype(nx.dtype, np.integer) and np.issubdtype(ny.dtype, np.integer)):
+            if not (np.all(np.mod(nx, 1) == 0) and np.all(np.mod(ny, 1) == 0)):
+                raise ValueError("mode coordinates must be integers")
+            nx = nx.astype(int)
+            ny = ny.astype(int)
+        if np.any(np.abs(nx) > self.nmax) or np.any(np.abs(ny) > self.nmax):
+            raise ValueError(f"mode outside the {self.lattice} lattice of n_max = {self.nmax}")
+        out = self.gamma[nx + self.nmax, ny + self.nmax]
+        if np.any(np.isnan(out)):
+            raise ValueError(f"mode not on the {self.lattice} lattice of n_max = {self.nmax} (or n = 0)")
+        return out if np.ndim(out) else float(out)
+
+    __call__ = gamma_at
+
+    def structure_factor_at(self, nx, ny):
+        """⟨ξ_n ξ_−n⟩ = 1/(2Γ_n) at mode(s) (nx, ny)."""
+        return 0.5 / self.gamma_at(nx, ny)
+
+
 @dataclass(frozen=True)
-class LatticeSolution:
+class LatticeSolution(ModeAccess):
     r"""Solution of eq:disc integ eq on a lattice.
 
     Attributes
@@ -118,28 +145,6 @@ class LatticeSolution:
     message: str
     elapsed: float
     _gamma_continuous: np.ndarray = field(repr=False, default=None)
-
-    def gamma_at(self, nx, ny):
-        """Γ at mode(s) (nx, ny), vectorised; ValueError if a mode is not on the lattice or is 0."""
-        nx = np.asarray(nx)
-        ny = np.asarray(ny)
-        if not (np.issubdtype(nx.dtype, np.integer) and np.issubdtype(ny.dtype, np.integer)):
-            if not (np.all(np.mod(nx, 1) == 0) and np.all(np.mod(ny, 1) == 0)):
-                raise ValueError("mode coordinates must be integers")
-            nx = nx.astype(int)
-            ny = ny.astype(int)
-        if np.any(np.abs(nx) > self.nmax) or np.any(np.abs(ny) > self.nmax):
-            raise ValueError(f"mode outside the {self.lattice} lattice of n_max = {self.nmax}")
-        out = self.gamma[nx + self.nmax, ny + self.nmax]
-        if np.any(np.isnan(out)):
-            raise ValueError(f"mode not on the {self.lattice} lattice of n_max = {self.nmax} (or n = 0)")
-        return out if np.ndim(out) else float(out)
-
-    __call__ = gamma_at
-
-    def structure_factor_at(self, nx, ny):
-        """⟨ξ_n ξ_−n⟩ = 1/(2Γ_n) at mode(s) (nx, ny)."""
-        return 0.5 / self.gamma_at(nx, ny)
 
     def first_order_sum(self):
         """S(n) = Σ_{ℓ≠0,n}|n×ℓ|⁴/(|ℓ|⁴|n−ℓ|⁴) on this lattice (eq:sum integ approx; lattice array, cached)

@@ -34,6 +34,7 @@ import numpy as np
 from scipy.sparse.linalg import LinearOperator, gmres
 
 from .errors import ConvergenceError, check_g
+from .lattice import ModeAccess
 from .kernel import Cross4, difference_grid, get_lattice, kernel_fft, lattice_sum, shell_stats
 
 __all__ = [
@@ -83,7 +84,7 @@ def residual_screened_lattice(gamma, g, nmax, lattice="box", screened=True, work
 
 
 @dataclass(frozen=True)
-class ScreenedLatticeSolution:
+class ScreenedLatticeSolution(ModeAccess):
     r"""Solution of the screened lattice equations (module docstring; P ≡ 0 gives eq:disc integ eq).
 
     Attributes
@@ -125,27 +126,6 @@ class ScreenedLatticeSolution:
     converged: bool
     message: str
     elapsed: float
-
-    def gamma_at(self, nx, ny):
-        """Γ at mode(s) (nx, ny); ValueError if not on the lattice or 0."""
-        nx = np.asarray(nx)
-        ny = np.asarray(ny)
-        if not (np.all(np.mod(nx, 1) == 0) and np.all(np.mod(ny, 1) == 0)):
-            raise ValueError("mode coordinates must be integers")
-        nx = nx.astype(int)
-        ny = ny.astype(int)
-        if np.any(np.abs(nx) > self.nmax) or np.any(np.abs(ny) > self.nmax):
-            raise ValueError(f"mode outside the {self.lattice} lattice of n_max = {self.nmax}")
-        out = self.gamma[nx + self.nmax, ny + self.nmax]
-        if np.any(np.isnan(out)):
-            raise ValueError(f"mode not on the {self.lattice} lattice of n_max = {self.nmax} (or n = 0)")
-        return out if np.ndim(out) else float(out)
-
-    __call__ = gamma_at
-
-    def structure_factor_at(self, nx, ny):
-        """⟨ξ_n ξ_−n⟩ = 1/(2Γ_n)."""
-        return 0.5 / self.gamma_at(nx, ny)
 
     def bubble_at(self, mx, my):
         """P(m) at integer m with |m_x|, |m_y| <= 2 n_max."""
