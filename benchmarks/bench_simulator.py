@@ -11,9 +11,18 @@ Columns, all timed in the same run, interleaved, medians of `--repeats`:
   numpy      a straightforward numpy version of the same step: numpy.fft rfft2/irfft2 on full
              grids, derivatives on the full padded spectrum, real-space white noise and a 9th
              transform for it (NOTES.md recipe), new temporaries everywhere.
-usage: python benchmarks/bench_simulator.py [--nmax 10 20 40 80] [--batch 8] [--repeats 7]
+  (2p)       the same on both cores the way the simulator uses them (`--workers 2`: one process
+             per core, each stepping its own batch of B realizations; throughput = total
+             realization-steps / wall time of the slower process). scipy.fft's own threads
+             (workers=2) do not pay at these sizes, see step(w2).
+Ratios: best/floor = the simulator step over the floor at equal resources (1 core: step(w1) /
+floor; 2 cores: step(2p) / floor(2p)); numpy/step(2p) = the straightforward numpy step (one
+process; numpy.fft has no threads) over the simulator as run with --workers 2; numpy/step(w1)
+at equal resources (one core each).
+usage: python benchmarks/bench_simulator.py [--nmax 10 20 40 80] [--batch 8] [--repeats 7] [--no-parallel]
 """
 import argparse
+import multiprocessing as mp
 import statistics
 import sys
 import time
@@ -73,7 +82,31 @@ def timeit(fn, n):
     return (time.perf_counter() - t) / n
 
 
-def bench(nmax, B, repeats, g=0.5):
+def timeit_parallel(make, n, procs=2):
+    """Wall seconds per call of fn = make() run n times in each of `procs` forked processes at once
+    (each builds its own state; a barrier aligns the starts; the slower process sets the time)."""
+    ctx = mp.get_context("fork")
+    bar, q = ctx.Barrier(procs), ctx.Queue()
+
+    def child():
+        fn = make()
+        fn()
+        bar.wait()
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        q.put(time.perf_counter() - t)
+
+    ps = [ctx.Process(target=child) for _ in range(procs)]
+    for p in ps:
+        p.start()
+    out = max(q.get() for _ in ps)
+    for p in ps:
+        p.join()
+    return out / n
+
+
+def bench(nmax, B, repeats, g=0.5, parallel=True):
     spec = build_spec(g, nmax, steps=10 * NOISE_BLOCK, realizations=B, seed=1, batch=B, burn_in=0)
     lat, model, stepper, v0 = _setup(spec)
     M = model.M
@@ -85,7 +118,8 @@ def bench(nmax, B, repeats, g=0.5):
     x2 = x_real.reshape(-1, M)
     Mh = M // 2 + 1
     c_full = sfft.rfft2(x_real)
-    res = {k: [] for k in ("floor1", "floor2", "floorv", "floor_pr", "step", "meas", "numpy", "step2")}
+    res = {k: [] for k in ("floor1", "floor2", "floorv", "floor_pr", "step", "meas", "numpy", "step2",
+                           "floor_2p", "step_2p", "numpy_2p")}
 
     def floor(w):
         def f():
@@ -146,26 +180,35 @@ def bench(nmax, B, repeats, g=0.5):
         if nmax <= 40:
             res["meas"].append(timeit(meas, 1) / (B * NOISE_BLOCK))
         res["numpy"].append(timeit(npstep, max(1, n_inner // 2)) / B)
+        if parallel:  # per realization-step over both processes: divide by 2 B
+            fl_fn = floor_views if res["floorv"][-1] < res["floor1"][-1] else floor(1)
+            res["floor_2p"].append(timeit_parallel(lambda: fl_fn, n_inner) / (2 * B))
+            res["step_2p"].append(timeit_parallel(lambda: step_block(1), 1) / (2 * B * nsteps))
+            res["numpy_2p"].append(timeit_parallel(
+                lambda: numpy_step_factory(g, nmax, spec["dt"], B, np.random.default_rng(1))[0],
+                max(1, n_inner // 2)) / (2 * B))
     med = {k: (statistics.median(v) * 1e6 if v else float("nan")) for k, v in res.items()}
     return M, med
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--nmax", type=int, nargs="+", default=[10, 20, 40, 80])
     ap.add_argument("--batch", type=int, default=8)
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--no-parallel", action="store_true", help="skip the two-process columns")
     a = ap.parse_args(argv)
-    print(f"# us per realization-step, batch B={a.batch}, medians of {a.repeats}; exact dealiasing, etd")
+    print(f"# us per realization-step, batch B={a.batch} (per process), medians of {a.repeats}; exact dealiasing, etd")
     print(f"{'nmax':>5} {'M':>4} {'floor(w1)':>10} {'floor(w2)':>10} {'floor(v)':>9} {'floor_pr':>9} {'step(w1)':>9} "
-          f"{'step(w2)':>9} {'step+meas':>10} {'numpy':>9} {'best/floor':>10} {'numpy/best':>10}")
+          f"{'step(w2)':>9} {'step+meas':>10} {'numpy':>9} {'floor(2p)':>10} {'step(2p)':>9} {'numpy(2p)':>10} "
+          f"{'w1/floor':>9} {'2p/floor2p':>10} {'numpy/w1':>9} {'numpy/2p':>9}")
     for n in a.nmax:
-        M, m = bench(n, a.batch, a.repeats)
+        M, m = bench(n, a.batch, a.repeats, parallel=not a.no_parallel)
         fl = min(m["floor1"], m["floor2"], m["floorv"])
-        best = min(m["step"], m["step2"])
-        print(f"{n:5d} {M:4d} {m['floor1']:10.1f} {m['floor2']:10.1f} {m['floorv']:9.1f} {m['floor_pr']:9.1f} {m['step']:9.1f} "
-              f"{m['step2']:9.1f} {m['meas']:10.1f} {m['numpy']:9.1f} {best / fl:10.2f} {m['numpy'] / best:10.2f}",
-              flush=True)
+        print(f"{n:5d} {M:4d} {m['floor1']:10.1f} {m['floor2']:10.1f} {m['floorv']:9.1f} {m['floor_pr']:9.1f} "
+              f"{m['step']:9.1f} {m['step2']:9.1f} {m['meas']:10.1f} {m['numpy']:9.1f} {m['floor_2p']:10.1f} "
+              f"{m['step_2p']:9.1f} {m['numpy_2p']:10.1f} {m['step'] / fl:9.2f} {m['step_2p'] / m['floor_2p']:10.2f} "
+              f"{m['numpy'] / m['step']:9.2f} {m['numpy'] / m['step_2p']:9.2f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -92,6 +92,21 @@ def test_paper_rules():
     assert pow2_below(1.0) == 0.5 and pow2_below(1.0, strict=False) == 1.0
 
 
+@pytest.mark.parametrize("g,n", [(0.01, 20), (0.1, 20), (0.5, 20), (5.0, 20), (0.05, 8), (0.0, 8)])
+def test_etd_default_dt_rule(g, n):
+    """The stated rule: the largest power of 2 <= C(gamma)/Gamma_nl, with Gamma_nl the largest explicit
+    rate of the discrete SCE on this lattice (recomputed here from the lattice solver) and
+    C = 0.1 clip((g n / 10)^(1/3), 1/4, 1)."""
+    from validation import coarse_dt, sce_lattice
+
+    gam_nl = np.max(sce_lattice.gamma_compact(g, n) - g * Lattice(n).n4)
+    c = 0.1 * min(1.0, max(0.25, (g * n / 10.0) ** (1.0 / 3.0)))
+    dt = build_spec(g, n)["dt"]
+    assert dt <= c / gam_nl < 2 * dt and math.log2(dt) == int(math.log2(dt))
+    hc = coarse_dt(g, n)  # the unreduced rule (Richardson levels, report dynamics)
+    assert hc <= 0.1 / gam_nl < 2 * hc and hc >= dt
+
+
 def test_bad_arguments():
     for kw in (dict(g=-1.0, nmax=4), dict(g=1.0, nmax=0), dict(g=1.0, nmax=4, dt=0.0),
                dict(g=1.0, nmax=4, realizations=0), dict(g=1.0, nmax=4, integrator="rk4"),

@@ -39,13 +39,16 @@ simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
   depend on it. Seeds: SeedSequence(seed).spawn(realizations).
 * checkpoint: a directory; a rerun with the same arguments resumes and gives identical numbers.
 * richardson: run dt and dt/2 and extrapolate the statics, 2 X(dt/2) - X(dt) (removes the O(dt)
-  bias; recommended for g <= 0.1, where the default etd dt leaves a +0.1..0.8% bias at the
-  high shells of nmax = 20, benchmarks/dt_bias.py). ``dt`` in the result is then dt/2.
+  bias, for runs long enough to resolve what the default dt leaves). ``dt`` in the result is then dt/2.
 
 Time-step bias, what we chose: the ETD step integrates exactly a linear operator equal to the
 discrete-SCE Gamma_n of the same lattice (operator='sce'), so only the fluctuating part of the
 FvK force is explicit; at g = 0.5, nmax = 8 this removes the NOTES.md ETD1 bias (-0.8% at
-dt = 2e-4) to below +-0.15% for dt = 1e-4..4e-4; Richardson extrapolation is available on top.
+dt = 2e-4) to below +-0.15% for dt = 1e-4..4e-4. What is explicit grows relative to the linear
+rates as gamma = g nmax falls, so the default etd dt is smaller there (validation.integrators:
+the largest power of 2 <= C(gamma)/Gamma_nl, C = 0.1 for gamma >= 10 down to 0.025); halving it
+moves Gamma_stat by less than the statistical error at g = 0.01..5, nmax = 20 (benchmarks/dt_bias.py).
+Richardson extrapolation is available on top.
 
 Returns a frozen `SimulationResult` with, per shell k = 1..nmax (``shells``) and per class
 |n|^2 (``classes``): ``*_gamma_static``, ``*_gamma_static_err``, ``*_gamma_dynamic``,
@@ -67,7 +70,7 @@ from dataclasses import dataclass, field, asdict
 
 import numpy as np
 
-__all__ = ["simulate", "SimulationResult", "build_spec"]
+__all__ = ["simulate", "SimulationResult", "build_spec", "coarse_dt"]
 
 
 @dataclass(frozen=True)
@@ -154,6 +157,16 @@ class SimulationResult:
         d["fit_window"] = np.asarray(self.fit_window)
         d["summary_json"] = json.dumps(self.summary())
         np.savez(path, **{k: np.asarray(v) for k, v in d.items()})
+
+
+def coarse_dt(g, nmax) -> float:
+    """The largest power of 2 <= C_ETD / Gamma_nl (C_ETD = 0.1): the etd default rule of
+    validation.integrators without its reduction at gamma = g nmax < 10. Used where the O(dt)
+    bias is removed or measured otherwise: the Richardson levels of validation.verdict and the
+    report's dynamics runs (whose Gamma_stat the report compares with exact HMC sampling)."""
+    from .integrators import C_ETD, pow2_below
+
+    return pow2_below(C_ETD / build_spec(g, nmax)["gamma_max"], strict=False)
 
 
 def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,

@@ -21,13 +21,20 @@ Lambda_n integrated exactly, including the exact Ornstein-Uhlenbeck noise increm
     fluctuating part of the FvK force is explicit; this cuts the O(dt) bias of ETD1 (see
     benchmarks/dt_bias.py). Any Lambda gives a consistent scheme (same dt -> 0 limit); the
     zero mode has Lambda_0 = 0 (a random walk, eq: zeroth mode equ).
-    Default dt rule: the largest power of 2 <= C_ETD / Gamma_nl, Gamma_nl = max_n (Gamma_SCE,n - g|n|^4)
-    the largest nonlinear (explicit) rate on the lattice, C_ETD = 0.1 for operator='sce'
-    (C_ETD_BARE = 0.01 for 'bare'). Evidence, benchmarks/dt_bias.py (dt vs dt/2, nmax = 20,
-    R = 4, T = 0.5 after 0.25 burn-in, 20 shells): chi2/K of the shell differences over their
-    errors 0.74, 1.03, 1.11 at g = 5, 1, 0.5 (no bias visible; relative resolution ~1e-3 at
-    high shells), but 2.22 with a common sign at g = 0.1 (a +0.14% mean bias of shells >= 10,
-    ~1-2 sigma of such short runs): for long runs at g <= 0.1 halve dt or extrapolate.
+    Default dt rule: the largest power of 2 <= C(gamma) / Gamma_nl, Gamma_nl = max_n (Gamma_SCE,n - g|n|^4)
+    the largest nonlinear (explicit) rate on the lattice, gamma = g nmax (eq:gamma definition), and
+        C(gamma) = C_ETD * clip((gamma / GAMMA_REF)^(1/3), 1/4, 1),   C_ETD = 0.1, GAMMA_REF = 10
+    for operator='sce' (C_ETD_BARE = 0.01 for 'bare'). Why gamma: the explicit part is the
+    fluctuation of the FvK force about its SCE mean, and it grows relative to the linear rate as
+    gamma falls (nonlinear/linear rate at the top modes 0.004, 0.07, 1.7 at g = 0.5, 0.1, 0.01,
+    nmax = 20), so the bias per unit dt Gamma_nl does too. Evidence, benchmarks/dt_bias.py (dt vs
+    dt/2, nmax = 20, R = 4, T = 0.5 after 0.25 burn-in, 20 shells; chi2/K of the shell
+    differences over their errors, ~1 without bias): with C = 0.1 at every g, chi2/K = 0.74, 1.03,
+    1.11, 2.22, 6.01 at g = 5, 1, 0.5, 0.1, 0.01 (high shells +0.14 % at g = 0.1, +0.8 % at 0.01,
+    a common sign); with C(gamma) (unchanged for gamma >= 10, 2x smaller dt at g = 0.1, 4x at
+    0.01) the halving shows no bias beyond the statistical error at every g measured (table in
+    benchmarks/dt_bias.py's docstring). Below gamma = 0.16 (the 1/4 floor) the rule is not
+    measured. Long runs at small gamma resolve more: extrapolate (validation.verdict, Richardson).
     At g = 0.5, nmax = 8 the 'sce' operator gives shell 8 Gamma_stat 2119.7, 2116.5,
     2118.5 (+-2.5) at dt = 4e-4, 2e-4, 1e-4, where 'bare' gives 2086.4, 2099.3, 2109.8 (the
     NOTES.md O(dt) bias). For --linear runs the scheme is exact for any dt (rule: 4 g nmax^4).
@@ -42,8 +49,10 @@ import numpy as np
 
 from .model import FvKModel
 
-# etd default dt = largest power of 2 <= C_ETD / Gamma_max (see module docstring, dt_bias.py)
-C_ETD = 0.1       # operator='sce' (default)
+# etd default dt = largest power of 2 <= C(gamma) / Gamma_nl (see module docstring, dt_bias.py)
+C_ETD = 0.1       # operator='sce' (default), gamma = g nmax >= GAMMA_REF
+GAMMA_REF = 10.0  # below it C falls like gamma^(1/3) ...
+C_FLOOR = 0.25    # ... down to C_ETD / 4 (gamma <= 0.16; g = 0.01 at nmax = 20 is gamma = 0.2)
 C_ETD_BARE = 0.01  # operator='bare': its O(dt) bias is ~25x larger (NOTES.md numbers)
 
 
@@ -125,21 +134,26 @@ class ETD:
         self.phi1 = phi
         self.sigma = np.sqrt(s2)
         self.shift = lam - model.rate  # R = N + (Lambda - g|n|^4) xi
-        self.has_shift = bool(np.any(self.shift != 0))
+        # e^{-x} xi + phi1 (N + shift xi) = A xi + phi1 N: one factor for the xi terms
+        self.A = self.E1 + self.phi1 * self.shift
+
+    @staticmethod
+    def dt_constant(g, nmax, operator="sce"):
+        """C of the default rule: C_ETD clip((g nmax / GAMMA_REF)^(1/3), C_FLOOR, 1) ('sce'), C_ETD_BARE ('bare')."""
+        if operator == "bare":
+            return C_ETD_BARE
+        return C_ETD * min(1.0, max(C_FLOOR, (g * nmax / GAMMA_REF) ** (1.0 / 3.0)))
 
     @staticmethod
     def default_dt(g, nmax, gamma_max, operator="sce"):
         """Largest power of 2 <= C / gamma_max, gamma_max = max_n (Gamma_SCE,n - g|n|^4) (the
         explicit, nonlinear rate; 4 g nmax^4 for --linear, where the step is exact anyway)."""
-        c = C_ETD if operator == "sce" else C_ETD_BARE
-        return pow2_below(c / gamma_max, strict=False)
+        return pow2_below(ETD.dt_constant(g, nmax, operator) / gamma_max, strict=False)
 
     def step(self, xi, w):
         r = self.model.nonlinear(xi)
-        if self.has_shift:
-            r += self.shift * xi
         r *= self.phi1
-        xi *= self.E1
+        xi *= self.A
         xi += r
         w *= self.sigma
         xi += w

@@ -84,6 +84,10 @@ class FvKModel:
         self._inv_m4 = inv_m4
         self._dphi = np.stack(np.broadcast_arrays(-mx**2 * inv_m4, -my**2 * inv_m4,
                                                   -mx * my * inv_m4))[:, None]
+        # nonlinear() works with s = FT[xi_xx xi_yy - xi_xy^2] = S/2 and folds the constants of
+        # N = -1/2 FT[xi_xx phi_yy + xi_yy phi_xx - 2 xi_xy phi_xy] into the phi symbols
+        # (factor 2 (S = 2 s) times -1/2, and -2 on the xy term): no scaling passes on the grid.
+        self._dphi_n = self._dphi * np.array([-1.0, -1.0, 2.0])[:, None, None, None]
         self._mweight = np.where(my > 0, 2.0, 1.0) * np.ones((M, cS))
         self._bufs = {}
 
@@ -129,28 +133,36 @@ class FvKModel:
         np.multiply(d[..., n1:, :], xi[..., n1:, :], out=buf[..., self.M - self.nmax:, :])
         return self._inverse(buf, n1, 'xi')
 
+    def _source_half(self, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(s = FT[xi_xx xi_yy - xi_xy^2] = S/2 on the (M, cS) grid, the fields (3, ..., M, M))."""
+        f = self._xi_derivatives(xi)
+        q = np.multiply(f[0], f[1])
+        q -= np.multiply(f[2], f[2], out=self._pad_real('sq', f.shape[1:]))
+        return self._forward(q, self.cS), f
+
+    def _pad_real(self, key, shape):
+        k = (key, shape)
+        b = self._bufs.get(k)
+        if b is None:
+            b = self._bufs[k] = np.empty(shape)
+        return b
+
     def airy_source(self, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(S_m on the (M, cS) grid, the derivative fields (3, ..., M, M)); S = FT[L(xi,xi)]."""
-        f = self._xi_derivatives(xi)
-        lxx = f[0] * f[1]
-        lxx -= f[2] * f[2]
-        lxx *= 2.0  # L(xi,xi) = 2(xi_xx xi_yy - xi_xy^2)
-        return self._forward(lxx, self.cS), f
+        s, f = self._source_half(xi)
+        return 2.0 * s, f  # L(xi,xi) = 2(xi_xx xi_yy - xi_xy^2)
 
     def nonlinear(self, xi: np.ndarray) -> np.ndarray:
         """N_n = -1/2 FT[L(xi, phi)]_n on the lattice, same shape as xi (..., 2n+1, n+1)."""
         if self.linear:
             return np.zeros_like(xi)
-        S, f = self.airy_source(xi)
-        d = self._dphi.reshape((3,) + (1,) * (xi.ndim - 2) + self._dphi.shape[-2:])
-        p = self._inverse(d * S, self.cS, 'phi')  # phi_xx, phi_yy, phi_xy
-        lxp = f[0] * p[1]
-        lxp += f[1] * p[0]
-        f[2] *= p[2]
-        f[2] *= 2.0
-        lxp -= f[2]
+        s, f = self._source_half(xi)
+        d = self._dphi_n.reshape((3,) + (1,) * (xi.ndim - 2) + self._dphi_n.shape[-2:])
+        p = self._inverse(d * s, self.cS, 'phi')  # -phi_xx, -phi_yy, 2 phi_xy (constants folded)
+        lxp = np.multiply(f[0], p[1])
+        lxp += np.multiply(f[1], p[0], out=f[1])
+        lxp += np.multiply(f[2], p[2], out=f[2])  # = -1/2 L(xi, phi)
         out = self._forward(lxp, self.nmax + 1)[..., self.rows, :]
-        out *= -0.5
         out[..., 0, 0] = 0.0  # eq: zeroth mode equ
         return out
 

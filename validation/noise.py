@@ -43,8 +43,22 @@ def unit_noise(rng: np.random.Generator, lattice: Lattice, block: int) -> np.nda
 
 
 def unit_noise_batch(rngs, lattice: Lattice, block: int) -> np.ndarray:
-    """Noise for a batch of realizations: shape (block, B, 2n+1, n+1), one draw per generator."""
-    return np.stack([unit_noise(r, lattice, block) for r in rngs], axis=1)
+    """Noise for a batch of realizations: shape (block, B, 2n+1, n+1), one draw per generator.
+
+    Element for element the numbers of `unit_noise` for each generator (same draws, same
+    arithmetic), assembled in place rather than stacked."""
+    w = np.empty((block, len(rngs)) + lattice.shape, np.complex128)
+    w0 = np.empty((block, len(rngs)))
+    for b, r in enumerate(rngs):  # one draw per realization: its stream does not depend on B
+        z = r.standard_normal((block, 2) + lattice.shape)
+        wb = w[:, b]
+        wb.real = z[:, 0]
+        wb.imag = z[:, 1]
+        w0[:, b] = z[:, 0, 0, 0]
+    w *= _SQRT_HALF
+    w[:, :, 0, 0] = w0  # the zero mode is real with unit variance
+    lattice.symmetrize(w)
+    return w
 
 
 def gaussian_field(rng: np.random.Generator, lattice: Lattice, variance: np.ndarray) -> np.ndarray:

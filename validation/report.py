@@ -16,7 +16,7 @@ C(g), A(g) with eq:A heuristic; Fig. 6 the theories' accuracy, sim/theory per sh
 every run. All verdicts in the text are generated from the numbers.
 
 Simulations: dynamics from the Langevin simulator (``validation.simulate``, ETD with the SCE
-operator, exact dealiasing, its default dt rule); statics by default from exact Hybrid Monte Carlo
+operator, exact dealiasing, dt = ``validation.coarse_dt``); statics by default from exact Hybrid Monte Carlo
 of the same equilibrium density exp(-2E) (``validation.report_hmc``: no time-step bias, and the
 only way to reach a 5% error on Γ_stat at n = 1 for small g within the budget), with the Langevin
 statics shown beside it as a check of the dynamics' dt bias.
@@ -53,19 +53,20 @@ def tau_max(g):
 def plan(gs, nmax, *, quick=False, seed=2024, statics="hmc", tiny=False):
     """The runs of a report. Deterministic (it defines the cache keys).
 
-    Langevin (dynamics): R = 4 realizations (one chunk each, so two workers stay busy), burn-in
+    Langevin (dynamics): dt = validation.coarse_dt (0.1/Gamma_nl; its time-step bias of the
+    statics is measured against HMC in the report), R = 4 realizations (one chunk each, so two workers stay busy), burn-in
     2 τ_max from the SCE Gaussian state, measured duration T per realization set by a budget of
     realization-steps per g (S_quick = 1.2e5, S_full = 4e5): T = clip(S dt/R − burn-in, T_min, 32)
     with T_min = 2 (quick) or 1 (full). HMC (statics): R = 4 chains, 600 (quick) or 2000
     (full) trajectories after 50/100 burn-in, ε = 0.2, L = 8.
     tiny: a smoke-test plan (very short runs) for the test suite.
     """
-    from validation import build_spec
+    from validation import coarse_dt
 
     runs = []
     for i, g in enumerate(gs):
         s = seed + 1000 * i
-        dt = build_spec(g, nmax)["dt"]
+        dt = coarse_dt(g, nmax)
         burn = 2.0 * tau_max(g)
         if tiny:
             T, burn, R = 4.0 * tau_max(g), 2.0 * tau_max(g), 4
@@ -75,7 +76,7 @@ def plan(gs, nmax, *, quick=False, seed=2024, statics="hmc", tiny=False):
             tmin = 2.0 if quick else 1.0
             T = min(max(budget * dt / R - burn, tmin), 32.0)
         max_lag = min(T / 2.0, 6.0 * tau_max(g))
-        runs.append(RR.langevin_run(g, nmax, time=T, burn_in=burn, realizations=R, seed=s,
+        runs.append(RR.langevin_run(g, nmax, time=T, burn_in=burn, realizations=R, seed=s, dt=dt,
                                     max_lag=max_lag, fit_window=FIT_WINDOW, role="dynamics"))
         if statics == "hmc":
             ntraj, nburn = (300, 20) if tiny else ((600, 50) if quick else (2000, 100))
@@ -761,7 +762,8 @@ def report_text(results, names, missing_names, runs_table, args, wall, outdir):
               "seed", "wall s", "version", "key"],
              [r[:-3] + [f"{r[-3]:.1f}", r[-2], r[-1]] for r in runs_table]))
     A("")
-    A("`kind` langevin: `validation.simulate` (ETD with the SCE linear operator; steps = measured steps after "
+    A("`kind` langevin: `validation.simulate` (ETD with the SCE linear operator, dt = the largest power of 2 "
+      "<= 0.1/Γ_nl, `validation.coarse_dt`; steps = measured steps after "
       "burn-in, per realization); hmc: `validation.report_hmc` (dt column = leapfrog ε, steps = "
       "trajectories × leapfrog steps). Wall s = CPU time spent stepping, summed over realizations/chains. "
       "Results are cached in `cache/` under the key (hash of the resolved parameters and version).")
