@@ -19,7 +19,7 @@ Ratios: best/floor = the simulator step over the floor at equal resources (1 cor
 floor; 2 cores: step(2p) / floor(2p)); numpy/step(2p) = the straightforward numpy step (one
 process; numpy.fft has no threads) over the simulator as run with --workers 2; numpy/step(w1)
 at equal resources (one core each).
-usage: python benchmarks/bench_simulator.py [--nmax 10 20 40 80] [--batch 8] [--repeats 7] [--no-parallel]
+usage: python benchmarks/bench_simulator.py [--nmax 10 20 40 80] [--batch B] [--repeats 7] [--no-parallel]
 """
 import argparse
 import multiprocessing as mp
@@ -194,18 +194,20 @@ def bench(nmax, B, repeats, g=0.5, parallel=True):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--nmax", type=int, nargs="+", default=[10, 20, 40, 80])
-    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--batch", type=int, default=None, help="realizations per batch (default: the simulator's)")
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--no-parallel", action="store_true", help="skip the two-process columns")
     a = ap.parse_args(argv)
-    print(f"# us per realization-step, batch B={a.batch} (per process), medians of {a.repeats}; exact dealiasing, etd")
-    print(f"{'nmax':>5} {'M':>4} {'floor(w1)':>10} {'floor(w2)':>10} {'floor(v)':>9} {'floor_pr':>9} {'step(w1)':>9} "
+    print(f"# us per realization-step, batch B per process ({a.batch or 'the simulator default'}), medians of "
+          f"{a.repeats}; exact dealiasing, etd")
+    print(f"{'nmax':>5} {'M':>4} {'B':>2} {'floor(w1)':>10} {'floor(w2)':>10} {'floor(v)':>9} {'floor_pr':>9} {'step(w1)':>9} "
           f"{'step(w2)':>9} {'step+meas':>10} {'numpy':>9} {'floor(2p)':>10} {'step(2p)':>9} {'numpy(2p)':>10} "
           f"{'w1/floor':>9} {'2p/floor2p':>10} {'numpy/w1':>9} {'numpy/2p':>9}")
     for n in a.nmax:
-        M, m = bench(n, a.batch, a.repeats, parallel=not a.no_parallel)
+        B = a.batch or build_spec(0.5, n, realizations=8)["batch"]
+        M, m = bench(n, B, a.repeats, parallel=not a.no_parallel)
         fl = min(m["floor1"], m["floor2"], m["floorv"])
-        print(f"{n:5d} {M:4d} {m['floor1']:10.1f} {m['floor2']:10.1f} {m['floorv']:9.1f} {m['floor_pr']:9.1f} "
+        print(f"{n:5d} {M:4d} {B:2d} {m['floor1']:10.1f} {m['floor2']:10.1f} {m['floorv']:9.1f} {m['floor_pr']:9.1f} "
               f"{m['step']:9.1f} {m['step2']:9.1f} {m['meas']:10.1f} {m['numpy']:9.1f} {m['floor_2p']:10.1f} "
               f"{m['step_2p']:9.1f} {m['numpy_2p']:10.1f} {m['step'] / fl:9.2f} {m['step_2p'] / m['floor_2p']:10.2f} "
               f"{m['numpy'] / m['step']:9.2f} {m['numpy'] / m['step_2p']:9.2f}", flush=True)

@@ -8,7 +8,26 @@ usage: python benchmarks/dt_bias.py [--nmax 20] [--g 0.01 0.1 0.5 1 5] [--realiz
                                     [--time T] [--operator sce|bare] [--dt DT] [--workers 2] [--burn-in B]
 Prints, per g, the worst shell by |b|/err, the largest |b|/Gamma, chi2/K = mean of (b/err)^2
 over the K shells (~1 without bias; errors from few realizations have heavier tails) and the
-signed mean of b/err (a systematic O(dt) bias shows as a common sign).
+signed mean of b/err (a systematic O(dt) bias shows as a common sign; without bias it is
+~N(0, 1/sqrt(K)), +-0.22 for K = 20).
+
+Measured (2026-12-13, 2 shared cores; `python benchmarks/dt_bias.py --nmax 20 --g G --realizations 4
+--time 0.5 --burn-in 0.25`), the default rule of validation.integrators, C(gamma) = 0.1 clip((gamma/10)^(1/3), 1/4, 1):
+
+    g     gamma  dt0        chi2/K  mean z   wall s
+    5     100    9.766e-04  0.74    -0.27      3.9
+    1     20     2.441e-04  1.03    +0.02     12.6
+    0.5   10     1.221e-04  1.11    +0.16     24.0
+    0.1   2      1.526e-05  1.26    +0.70    214.5
+    0.05  1      7.629e-06  1.06    +0.32    371.6
+    0.02  0.4    3.815e-06  G002
+    0.01  0.2    3.815e-06  0.89    +0.54    821
+
+(with C = 0.1 at every g, the earlier rule: chi2/K = 2.22 at g = 0.1 and 6.01 at g = 0.01, shells
+>= 10 biased +0.14% and +0.8%.) The shell differences are within their errors at every g; the
+signed mean at g = 0.1 and 0.01 (3 and 2.4 of its sigma) says a residual O(dt) bias of about half
+a standard error of these runs remains there: runs much longer than these should extrapolate
+(simulate(..., richardson=True) or validation.verdict).
 """
 import argparse
 import sys

@@ -159,6 +159,11 @@ class SimulationResult:
         np.savez(path, **{k: np.asarray(v) for k, v in d.items()})
 
 
+#: default batch: realizations per chunk ~ BATCH_POINTS / M^2 (8 at nmax = 20, 2 at 40, 1 at 80),
+#: where benchmarks/bench_simulator.py finds the per-realization cost lowest.
+BATCH_POINTS = 8 * 81 * 81
+
+
 def coarse_dt(g, nmax) -> float:
     """The largest power of 2 <= C_ETD / Gamma_nl (C_ETD = 0.1): the etd default rule of
     validation.integrators without its reduction at gamma = g nmax < 10. Used where the O(dt)
@@ -238,8 +243,9 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
         bad(f"burn_in must be >= 0, got {burn_in!r}")
     burn_steps = int(math.ceil(bt / dt - 1e-9))
     R = int(realizations)
-    if batch is None:
-        batch = min(R, 8)
+    if batch is None:  # ~8 x 81^2 grid points per batch: larger working sets fall out of cache
+        from .model import grid_size
+        batch = max(1, min(R, 8, BATCH_POINTS // grid_size(nmax, dealias) ** 2))
     if int(batch) != batch or batch < 1:
         bad(f"batch must be an integer >= 1, got {batch!r}")
     nsamples = steps // sample_every
