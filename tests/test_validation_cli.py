@@ -51,3 +51,38 @@ def test_out_file_and_same_numbers_as_api(tmp_path):
     assert np.array_equal(z["shell_gamma_static"], r.shell_gamma_static)
     assert z["mode_C"].shape == r.mode_C.shape and z["class_C"].shape == r.class_C.shape
     assert not (tmp_path / "run.ckpt").exists()  # checkpoint removed after success
+
+
+def test_out_hdf5_holds_the_npz_fields(tmp_path):
+    h5py = pytest.importorskip("h5py")
+    p = run(BASE + ["--out", str(tmp_path / "run.h5")])
+    q = run(BASE + ["--out", str(tmp_path / "run.npz")])
+    assert p.returncode == 0 and q.returncode == 0, p.stderr + q.stderr
+    z = np.load(tmp_path / "run.npz")
+    with h5py.File(tmp_path / "run.h5", "r") as f:
+        assert set(f.keys()) | {"summary_json"} == set(z.files)
+        for k in z.files:
+            if k == "summary_json":
+                continue
+            v = f[k][()]
+            v = v.decode() if isinstance(v, bytes) else v
+            a = z[k]
+            if k in ("wall_seconds", "elapsed_seconds"):
+                continue  # timing differs between the runs
+            assert (np.array_equal(v, a, equal_nan=True) if a.dtype.kind in "fc"
+                    else np.array_equal(v, a)), k
+        s = json.loads(f.attrs["summary_json"])
+    assert s["seed"] == 4 and [sh["n"] for sh in s["shells"]] == [1, 2, 3]
+    assert not (tmp_path / "run.ckpt").exists()
+
+
+def test_out_hdf5_without_h5py_is_a_one_line_error(tmp_path):
+    # a directory named h5py on the path that is not a package makes `import h5py` fail
+    fake = tmp_path / "fake"
+    (fake / "h5py").mkdir(parents=True)
+    (fake / "h5py" / "__init__.py").write_text("raise ImportError('no h5py here')\n")
+    import os
+    env = dict(os.environ, PYTHONPATH=f"{fake}{os.pathsep}{os.getcwd()}")
+    p = subprocess.run(CMD + BASE + ["--out", str(tmp_path / "r.h5")], capture_output=True, text=True,
+                       env=env, timeout=120)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "h5py" in p.stderr

@@ -151,12 +151,33 @@ class SimulationResult:
         }
 
     def save(self, path: str):
-        """One .npz with parameters, seed, package version, per-mode/shell/class stats and C(t)."""
+        """One file with parameters, seed, package version, per-mode/shell/class stats and C(t):
+        .npz (numpy), or .h5/.hdf5 (one dataset per field, the JSON summary as the root attribute
+        'summary_json'; needs h5py: pip install ".[hdf5]")."""
         d = asdict(self)
         d.pop("extra")
         d["fit_window"] = np.asarray(self.fit_window)
         d["summary_json"] = json.dumps(self.summary())
-        np.savez(path, **{k: np.asarray(v) for k, v in d.items()})
+        arrays = {k: np.asarray(v) for k, v in d.items()}
+        if str(path).endswith(HDF5_SUFFIXES):
+            h5py = _h5py()
+            with h5py.File(path, "w") as f:
+                f.attrs["summary_json"] = arrays.pop("summary_json").item()
+                for k, v in arrays.items():
+                    f.create_dataset(k, data=v.item() if v.dtype.kind == "U" else v)
+        else:
+            np.savez(path, **arrays)
+
+
+HDF5_SUFFIXES = (".h5", ".hdf5")
+
+
+def _h5py():
+    try:
+        import h5py
+    except ImportError:
+        raise ValueError('HDF5 output needs h5py: pip install ".[hdf5]" (or write .npz)') from None
+    return h5py
 
 
 #: default batch: realizations per chunk ~ BATCH_POINTS / M^2 (8 at nmax = 20, 2 at 40, 1 at 80),

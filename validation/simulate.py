@@ -3,7 +3,7 @@
 [--linear] [--out FILE] [--json]
 
 Simulates eq:langevin equ nondim (see `validation`). Without --time/--steps the paper's
-duration rule applies (sec:simulations). --out FILE.npz writes parameters, seed, package
+duration rule applies (sec:simulations). --out FILE.npz (or FILE.h5, with h5py) writes parameters, seed, package
 version, per-mode/shell/class statistics and correlation functions; with --out a
 checkpoint directory FILE.ckpt/ is kept while running (removed on success): rerunning the
 same command after an interruption resumes and ends with the same numbers. --json prints
@@ -46,7 +46,8 @@ def _parser():
     p.add_argument("--richardson", action="store_true",
                    help="also run dt/2 and extrapolate the statics: 2 X(dt/2) - X(dt)")
     p.add_argument("--burn-in", type=float, default=None, help="burn-in time (default 2/(1+g))")
-    p.add_argument("--out", default=None, help="write FILE.npz (parameters, seed, version, statistics, C(t)); checkpoints FILE.ckpt/ while running")
+    p.add_argument("--out", default=None, help="write FILE.npz, or FILE.h5 with h5py (parameters, seed, version, statistics, C(t)); "
+                        "checkpoints FILE.ckpt/ while running")
     p.add_argument("--json", action="store_true", help="print a JSON summary (shells and |n|^2 classes)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     return p
@@ -59,9 +60,16 @@ def main(argv=None) -> int:
 
     ckpt = None
     if a.out:
-        if not a.out.endswith(".npz"):
+        from validation import HDF5_SUFFIXES, _h5py
+        if a.out.endswith(HDF5_SUFFIXES):
+            try:
+                _h5py()  # before the run, not after it
+            except ValueError as e:
+                sys.stderr.write(f"validation.simulate: error: {e}\n")
+                return 2
+        elif not a.out.endswith(".npz"):
             a.out += ".npz"
-        ckpt = a.out[:-4] + ".ckpt"
+        ckpt = a.out.rsplit(".", 1)[0] + ".ckpt"
     try:
         res = simulate(a.g, a.nmax, dt=a.dt, steps=a.steps, time=a.time,
                        realizations=a.realizations, seed=a.seed, integrator=a.integrator,
