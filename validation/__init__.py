@@ -25,8 +25,8 @@ simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
          burn_in=None, sample_every=1, fit_window=(0.0, 2.0), max_lag=None, progress=False)
 
 * dt: default by the integrator's rule (euler: the paper's, largest power of 2 below tau_min of
-  eq: tau min; etd: largest power of 2 <= 0.1 / Gamma_nl, Gamma_nl = max_n (Gamma_SCE,n - g|n|^4),
-  see validation.integrators).
+  eq: tau min; etd: largest power of 2 <= C(gamma) / Gamma_nl, Gamma_nl = max_n (Gamma_SCE,n - g|n|^4),
+  C = 0.1 for gamma = g nmax >= 10, smaller below, see validation.integrators).
 * steps or time: the measured duration after burn-in (not both). Default: the paper's rule,
   T = 4 x the smallest power of 2 above tau_max = 1/(1+g).
 * burn-in (stated rule): burn_in = 2 tau_max (time) discarded before measuring, starting from
@@ -37,6 +37,8 @@ simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
 * executor: any concurrent.futures.Executor (e.g. dask's ``client.get_executor()``); else
   ``workers`` > 1 starts a ProcessPoolExecutor, workers = 1 runs in-process. Results do not
   depend on it. Seeds: SeedSequence(seed).spawn(realizations).
+* batch: realizations stepped as one array (a chunk); default ~8 x 81^2 / M^2 (M the padded grid),
+  and with workers > 1 no more than ceil(R / workers), so that every worker has a chunk.
 * checkpoint: a directory; a rerun with the same arguments resumes and gives identical numbers.
 * richardson: run dt and dt/2 and extrapolate the statics, 2 X(dt/2) - X(dt) (removes the O(dt)
   bias, for runs long enough to resolve what the default dt leaves). ``dt`` in the result is then dt/2.
@@ -337,6 +339,8 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
                       seed=seed, integrator=integrator, dealias=dealias, linear=linear,
                       operator=operator, fft_workers=fft_workers, batch=batch, burn_in=burn_in,
                       sample_every=sample_every, max_lag=max_lag)
+    if batch is None and workers > 1:  # enough chunks to keep every worker busy (results do not change)
+        spec["batch"] = max(1, min(spec["batch"], -(-spec["realizations"] // int(workers))))
     t0 = _time.perf_counter()
     finals = run_ensemble(spec, executor=executor, workers=int(workers), checkpoint=checkpoint,
                           progress=progress, segment=_segment,
