@@ -20,12 +20,12 @@ Measured (2026-12-13, 2 shared cores; `python benchmarks/dt_bias.py --nmax 20 --
     0.5   10     1.221e-04  1.11    +0.16     24.0
     0.1   2      1.526e-05  1.26    +0.70    214.5
     0.05  1      7.629e-06  1.06    +0.32    371.6
-    0.02  0.4    3.815e-06  G002
+    0.02  0.4    3.815e-06  0.82    +0.46    726.8
     0.01  0.2    3.815e-06  0.89    +0.54    821
 
 (with C = 0.1 at every g, the earlier rule: chi2/K = 2.22 at g = 0.1 and 6.01 at g = 0.01, shells
 >= 10 biased +0.14% and +0.8%.) The shell differences are within their errors at every g; the
-signed mean at g = 0.1 and 0.01 (3 and 2.4 of its sigma) says a residual O(dt) bias of about half
+signed mean at g = 0.1, 0.02 and 0.01 (3.1, 2.1 and 2.4 of its sigma) says a residual O(dt) bias of about half
 a standard error of these runs remains there: runs much longer than these should extrapolate
 (simulate(..., richardson=True) or validation.verdict).
 """
