@@ -15,32 +15,54 @@ makes the bubble diverge logarithmically (∫ dk/k), so g > 0 is required there.
 
 Numerical method
 ----------------
-Unknowns y = Γ/x³ on a uniform grid in u = ln x (x the scaled frequency), spacing h.
-Each 2-D integral is split by a smooth partition of unity into a part in polar coordinates
-around k = 0 and a part in polar coordinates around m = q − k = 0 (the two points where the
-integrand is not smooth), with weights χ = μ^s(1+μ^s)/(κ^s + μ^s(1+μ^s)) and 1 − χ
-(κ = k/q, μ = m/q): each part then has a smooth integrand in its own coordinates.  The radial
-variable sits on the grid nodes (trapezoid rule in ln r — spectrally accurate for smooth
-integrands; Gregory end corrections at the cut-off), the angular one on a midpoint rule
-(periodic, spectrally accurate).  The third distance is off the grid: y (as ln y) or
-R = 1/(1 + P/m⁴) there comes from local Lagrange interpolation of order ``order`` in ln x.
-Because the grid is uniform in ln x, all geometry depends only on the index offset (Toeplitz):
-the quadrature is precomputed once per grid.  With a cut-off, the constraints |k| <= 1, |m| <= 1
-that cut a circle are handled by Gauss–Legendre rules on the allowed arc, pair by pair.
-P is obtained from the symmetric form (k <-> m) with one polar part doubled.  Newton–Krylov on
-ln y.
+Unknowns y = Γ/x³ (x the scaled frequency).  Each 2-D integral is split by a smooth partition of
+unity into a part in polar coordinates around k = 0 and a part in polar coordinates around
+m = q − k = 0 (the two points where the integrand is not smooth), with weights
+χ = μ^s(1+μ^s)/(κ^s + μ^s(1+μ^s)) and 1 − χ (κ = k/q, μ = m/q; μ^s/(κ^s + μ^s) for P, whose
+symmetric form (k <-> m) lets one polar part be doubled): each part then has a smooth integrand
+in its own coordinates.  Radial variables sit on the grid nodes (trapezoid rule — spectrally
+accurate for smooth integrands), angles on midpoint rules (periodic) or Gauss arcs; the third
+distance is off the grid, where y or R = 1/(1 + P/m⁴) comes from local Lagrange interpolation of
+order ``order``.
 
-Accuracy (measured; see tests/test_screened_continuous.py and the issue-8 report):
-n_max = ∞ — the bare (P = 0) limit matches ``solve_continuous`` to 1e-9 and the screened
-solution matches nested scipy quad of the equations to < 1e-7 (h = ln2/6); the IR exponent
-d ln Γ/d ln n → 4 − η with η = 0.820852385 = 4/(1+√15) to 6e-11.  With a cut-off, P is only C²
-at p = n_max (the singular point k = 0 crosses the edge of the lens |p − k| <= n_max) and vanishes
-non-analytically at 2 n_max, and Γ is C¹ at n_max; the convergence in h is then algebraic:
-Γ to ~1e-7 and P to ~1e-6 (worst, near 2 n_max) at the default h = ln2/12, ~1e-8 / 3e-7 at ln2/16;
-at γ = g n_max -> 0 the error near n_max is larger (1e-5 at ln2/12 for γ = 0).
+n_max = ∞: a uniform grid in u = ln x (spacing h, default ln2/8), y interpolated as ln y.  All
+geometry depends only on the index offset (Toeplitz): the quadrature is precomputed once per grid.
+Newton–Krylov on ln y.
+
+Finite n_max (``_CutGrid``, ``_CutDisc``): P is only C² at p = n_max (the singular point k = 0
+crosses the edge of the lens), vanishes like (1 − x²/4)^{7/2} at x = p/n_max = 2, and y, P have
+one-sided non-analytic terms at x = 1 (powers of the distance times slowly varying functions of its
+logarithm, from the singular point m = 0 or k = 0 meeting the edge |k| = 1 or |m| = 1): on a grid
+uniform in ln x these limit any stencil to algebraic convergence.  So the nodes are uniform in
+the logit coordinate s (spacing h, default 0.1) of (0, 1) and of (1, 2) — geometric toward x = 1
+from both sides and toward 2, ≈ ln x in the IR — plus x = 1 and 2 themselves; every non-analytic
+term is a smooth function of s, and interpolation in s never straddles 1 or 2.  The quadrature
+puts every non-smooth locus on a rule boundary: the k-polar angle is split where |m| = 1, 2 (Gauss
+arcs with end substitutions t² that absorb one-sided powers), the cut-off circles |k| = 1, |m| = 1
+end Gauss arcs, and the tangency radii get graded Gauss panels, joined to the trapezoid rule by
+exact order-12 Gregory corrections kept clear of the singular structure.  The discrete equations
+are bilinear in b = 1/y and R, so the quadrature is assembled once into two tensors
+(y = γx + TG·b·R, P/x⁴ = TB·b·b; 200 MB each at the default) and solved by Newton with the exact
+Jacobian.  Γ above n_max (x in (1, 2]) is the quadrature of its own equation at the X1 nodes
+(computed on the first request); P above n_max is interpolated as ln(P/(1 − x²/4)^{7/2}), which
+is smooth up to 2 n_max (relative accuracy right to the edge).
+
+Accuracy (measured: benchmarks/scsa_continuum_accuracy.py, tests/test_screened_continuous.py):
+finite n_max (n_max = 8, g = 0, 0.05, 0.5, 3, i.e. γ = 0 … 24, default h = 0.1), against nested
+quadrature of both equations on the solver's own interpolants at off-grid points (within 1e-4,
+1e-3 of n_max and of 2 n_max included): Γ to <= 6e-11 on [n_lo, n_max] (and above n_max), P to
+<= 2e-10 on [n_lo, 2 n_max(1 − 5e-6)] (the last node) and <= 3e-9 above it (there
+ln(P/ε^{7/2}) is extrapolated to the edge); self-convergence h = 0.1 vs 0.07 <= 1.3e-10 in Γ and
+<= 3e-10 in P; the bare (P = 0) limit matches ``solve_continuous`` (an exact ODE method) to 7e-11.
+Cost ~4 s, ~0.7 GB peak (the tensors grow like the cube of the node count: ~10 nodes per e-fold
+of n_range below n_max).  n_max = ∞ (unchanged method): the bare limit matches ``solve_continuous``
+to 1e-9, the screened solution the nested quadrature to 2e-9 in Γ and 5e-9 in P (worst at the
+bottom of n_range, h = ln2/8), and the IR exponent d ln Γ/d ln n → 4 − η with
+η = 0.820852385 = 4/(1+√15) to 6e-11.
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -70,22 +92,6 @@ def _lagrange(t, p):
             if r != s:
                 c[..., s] *= (xi - r) / (s - r)
     return base, c
-
-
-def _gregory(J):
-    """End-correction coefficients c_r (r = 0..J−1 from the end, spacing 1) of the trapezoid rule
-    (Gregory): ∫ ≈ trapezoid + Σ_r c_r f_{end−r}, exact for polynomials of degree < J at that end.
-    Computed from f = t^{J+k} on [0, 1] (these vanish to high order at the other end)."""
-    L = 6 * J
-    t = np.arange(L + 1, dtype=float) / L
-    A = np.zeros((J, J))
-    b = np.zeros(J)
-    for k in range(J):
-        e = J + k
-        b[k] = L / (e + 1) - (np.sum(t**e) - 0.5 * t[-1] ** e)
-        for r in range(J):
-            A[k, r] = t[L - r] ** e
-    return np.linalg.solve(A, b)
 
 
 def _chi_m(kappa, mu, s):
@@ -127,33 +133,31 @@ class _Part:
     lnr: np.ndarray      # ln(radial/target) = d h
 
 
-# ----------------------------------------------------------------------------- the discretisation
+# ----------------------------------------------------------------------------- n_max = ∞: Toeplitz grid
 class _Disc:
-    def __init__(self, u0, N, h, finite, s=6, order=8, n_ang=32, i_one=None, dmin=-140, dmax=None):
-        self.h, self.N, self.finite, self.s, self.p = h, N, finite, s, order
+    """n_max = ∞: uniform grid in u = ln x, all geometry Toeplitz in the index offset."""
+
+    def __init__(self, u0, N, h, s=6, order=8, n_ang=32, dmin=-140):
+        self.h, self.N, self.s, self.p = h, N, s, order
         self.u = u0 + h * np.arange(N)
         self.x = np.exp(self.u)
-        self.i_one = i_one  # index of x = 1 (finite cut-off)
         self.pad = N + 2 * order + 8  # window starts i + o: o spans the whole grid (|d| <= N)
         self._cache = {}
-        dmax = N if dmax is None else dmax
         p = order
         # ---- part A: k-polar (radial k on nodes, R(m) off grid), weight χ_K = 1 − χ_M
         # ---- part C: k-polar for the bubble, weight χ^P = μ^s/(κ^s+μ^s), doubled by symmetry
-        dA, tA, wA, dC, wC = [], [], [], [], []
-        for d in range(dmin, dmax + 1):
+        dA, tA, wA, wC = [], [], [], []
+        for d in range(dmin, N + 1):
             na = int(_n_ang(d, h, n_ang))
             th, om = _angles(na)
             kap = math.exp(d * h)
             mu = np.sqrt(1.0 + kap * kap - 2.0 * kap * np.cos(th))
             s4 = np.sin(th) ** 4
             chiK = 1.0 - _chi_m(kap, mu, s)
-            wa = h * om * kap**3 * s4 * chiK / mu**4
-            wc = h * om * kap**3 * s4 * _chi_p(kap, mu, s) / mu**3
             dA.append(np.full(na, d))
             tA.append(np.log(mu))
-            wA.append(wa)
-            wC.append(wc)
+            wA.append(h * om * kap**3 * s4 * chiK / mu**4)
+            wC.append(h * om * kap**3 * s4 * _chi_p(kap, mu, s) / mu**3)
         d_ = np.concatenate(dA)
         lam = np.concatenate(tA)
         o, c = _lagrange(lam / h, p)
@@ -166,176 +170,44 @@ class _Disc:
             th, om = _angles(na)
             mu = math.exp(d * h)
             kap = np.sqrt(1.0 + mu * mu - 2.0 * mu * np.cos(th))
-            wb = h * om * mu**2 * np.sin(th) ** 4 * _chi_m(kap, mu, s) / kap**3
             dB.append(np.full(na, d))
             tB.append(np.log(kap))
-            wB.append(wb)
+            wB.append(h * om * mu**2 * np.sin(th) ** 4 * _chi_m(kap, mu, s) / kap**3)
         d_ = np.concatenate(dB)
         lam = np.concatenate(tB)
         o, c = _lagrange(lam / h, p)
         self.B = _Part(d_, o, c, np.concatenate(wB), lam, d_ * h)
-        if finite:
-            self._setup_cutoff(n_ang)
 
-    # -- cut-off bookkeeping -------------------------------------------------------------
-    def _setup_cutoff(self, n_ang):
-        """Cut-off n_max: the circles |k| = 1 (part B) and |m| = 1 (bubble part C) cut the polar
-        integrals.  Per target x_i the radial range splits into a regular zone r <= 1 − x_i (on the
-        grid, Gregory-corrected at its last node J_i, then one Gauss panel to 1 − x_i) and a cut
-        zone (Gauss panels in ln r, Gauss–Legendre on the allowed arc), so that every radial
-        non-analyticity (tangency at r = |1 ± x_i|) sits on a panel end."""
-        N, h = self.N, self.h
-        io = self.i_one
-        self.gcoef = _gregory(8)
-        greg = np.zeros(N)
-        for r in range(8):
-            greg[io - r] += self.gcoef[r]
-        greg[io] -= 0.5
-        self.greg = greg
-        x = self.x
-        with np.errstate(divide="ignore", invalid="ignore"):
-            Jr = np.where(x < 1.0, np.floor((np.log1p(-np.minimum(x, 1 - 1e-300)) - self.u[0]) / h + 1e-9), -1)
-        self.J = np.minimum(Jr.astype(np.int64), io)
-        self.cutB = self._cut_points("B")
-        self.cutC = self._cut_points("C")
-
-    def _cut_points(self, kind, n_rad=10, n_arc=40, width=0.1):
-        h, p, s, N = self.h, self.p, self.s, self.N
-        x, u0 = self.x, self.u[0]
-        xr, wr = np.polynomial.legendre.leggauss(n_rad)
-        xa, wa = np.polynomial.legendre.leggauss(n_arc)
-        I, LR, WR = [], [], []  # target, ln r, radial weight (in ln r)
-        for i in range(N):
-            t = x[i]
-            top = 1.0 + t if kind == "B" else 1.0
-            if kind == "C" and t >= 2.0:
-                continue
-            edges = []
-            if t < 1.0:
-                J = self.J[i]
-                if J >= 0:
-                    lo_reg = self.u[J]
-                    edges.append((lo_reg, math.log1p(-t)))  # smooth tail of the regular zone
-                    lo = math.log1p(-t)
-                else:
-                    lo = u0
-            else:
-                lo = math.log(t - 1.0) if t - 1.0 > x[0] else u0
-            hi = math.log(top)
-            if hi <= lo:
-                continue
-            n_p = max(1, int(math.ceil((hi - lo) / width)))
-            bnd = np.linspace(lo, hi, n_p + 1)
-            edges += list(zip(bnd[:-1], bnd[1:]))
-            for a_, b_ in edges:
-                if b_ <= a_:
-                    continue
-                I.append(np.full(n_rad, i))
-                LR.append(0.5 * (b_ - a_) * (xr + 1) + a_)
-                WR.append(0.5 * (b_ - a_) * wr)
-        if not I:
-            z = np.zeros(0, np.int64)
-            return (z, z, np.zeros((0, p)), z, np.zeros((0, p)), np.zeros(0))
-        I = np.concatenate(I)
-        LR = np.concatenate(LR)
-        WR = np.concatenate(WR)
-        t = x[I]
-        r = np.exp(LR)
-        cb = (t * t + r * r - 1.0) / (2 * t * r)
-        regular = cb <= -1.0  # whole circle allowed (the smooth tail of the regular zone)
-        thb = np.where(regular, math.pi, np.arccos(np.clip(cb, -1.0, 1.0)))
-        th = 0.5 * thb[:, None] * (xa[None, :] + 1.0)
-        om = 0.5 * thb[:, None] * wa[None, :]
-        rr = (r / t)[:, None]
-        other = np.sqrt(np.maximum(1.0 + rr * rr - 2.0 * rr * np.cos(th), 1e-300))
-        s4 = np.sin(th) ** 4
-        if kind == "C":
-            w = WR[:, None] * om * rr**3 * s4 * _chi_p(rr, other, s) / other**3
-        else:
-            w = WR[:, None] * om * rr**2 * s4 * _chi_m(other, rr, s) / other**3
-        o1, c1 = _lagrange((LR - u0) / h, p)
-        o2, c2 = _lagrange((np.log(t)[:, None] + np.log(other) - u0) / h, p)
-        na = th.shape[1]
-        keep = w.ravel() != 0
-        return (np.repeat(I, na)[keep], np.repeat(o1, na)[keep], np.repeat(c1, na, axis=0)[keep],
-                o2.ravel()[keep], c2.reshape(-1, p)[keep], w.ravel()[keep])
-
-    # -- evaluation ------------------------------------------------------------------------
     def _pad(self, F, lo_mode, hi_mode):
-        """F extended by self.pad values each side: 'lin' (linear extrapolation in u), 'poly' (cubic),
-        or a constant."""
+        """F extended by self.pad values each side: 'lin' (linear extrapolation in u) or a constant."""
         P = self.pad
         out = np.empty(self.N + 2 * P)
         out[P:P + self.N] = F
         k = np.arange(1, P + 1)
-        for side, mode in (("lo", lo_mode), ("hi", hi_mode)):
-            if side == "lo":
-                f0, f1 = F[0], F[0] - F[1]
-                if isinstance(mode, str):
-                    out[:P] = (f0 + f1 * k)[::-1]
-                else:
-                    out[:P] = mode
-            else:
-                f0, f1 = F[-1], F[-1] - F[-2]
-                if isinstance(mode, str):
-                    out[P + self.N:] = f0 + f1 * k
-                else:
-                    out[P + self.N:] = mode
+        out[:P] = (F[0] + (F[0] - F[1]) * k)[::-1] if isinstance(lo_mode, str) else lo_mode
+        out[P + self.N:] = F[-1] + (F[-1] - F[-2]) * k if isinstance(hi_mode, str) else hi_mode
         return out
 
-    def _extend_top(self, F, io):
-        """F[:io+1] continued above node io by the degree p−1 polynomial through its last p nodes
-        for p/2 nodes (all an interpolation stencil of a point below the cut-off can reach), then
-        constant: Γ is only C¹ at the cut-off, so values above it must not enter those stencils."""
-        p = self.p
-        out = np.array(F, float)
-        last = F[io - p + 1: io + 1]
-        m = min(p // 2, self.N - 1 - io)
-        for e in range(1, m + 1):
-            t = p - 1 + e  # position relative to the first of the last p nodes
-            cs = np.ones(p)
-            for a in range(p):
-                for b in range(p):
-                    if b != a:
-                        cs[a] *= (t - b) / (a - b)
-            out[io + e] = cs @ last
-        out[io + m + 1:] = out[io + m]
-        return out
-
-    def _static(self, part, jmax, greg):
+    def _static(self, part):
         """Per-grid constants of a Toeplitz part: node index, window start, effective weights."""
-        key = (id(part), jmax, greg)
+        key = id(part)
         if key in self._cache:
             return self._cache[key]
         N, P = self.N, self.pad
         i = np.arange(N)[:, None]
         j = i + part.d[None, :]
-        valid = (j >= 0) & (j <= jmax)
+        valid = (j >= 0) & (j <= N - 1)
         jc = np.clip(j, 0, N - 1)
-        w = np.broadcast_to(part.w[None, :], valid.shape)
-        if self.finite and part is not self.A:
-            # regular zone only: nodes up to J_i, trapezoid end + Gregory corrections at J_i
-            J = self.J[:, None]
-            valid &= j <= J
-            e = J - j
-            corr = np.zeros(valid.shape)
-            for r_ in range(8):
-                corr += np.where(e == r_, self.gcoef[r_] - (0.5 if r_ == 0 else 0.0), 0.0)
-            w = w * (1.0 + corr)
-        elif greg:
-            w = w * (1.0 + self.greg[jc])
-        weff = np.where(valid, w, 0.0)
-        # drop points that are invalid for every target
-        keep = np.any(valid, axis=0)
-        st = (np.ascontiguousarray(jc[:, keep]), part.o[keep] + P, part.c[keep], np.ascontiguousarray(weff[:, keep]),
-              part.d[keep])
+        weff = np.where(valid, np.broadcast_to(part.w[None, :], valid.shape), 0.0)
+        keep = np.any(valid, axis=0)  # drop points that are invalid for every target
+        st = (np.ascontiguousarray(jc[:, keep]), part.o[keep] + P, part.c[keep], np.ascontiguousarray(weff[:, keep]))
         self._cache[key] = st
         return st
 
-    def _toeplitz(self, part, node_vals, off_pad, jmax, greg=False):
+    def _toeplitz(self, part, node_vals, off_pad):
         """Σ_pts w · node_vals[i+d] · interp(off_pad at i + λ/h) for every target i (rows)."""
         N = self.N
-        jc, ostart, c, weff, d = self._static(part, jmax, greg)
+        jc, ostart, c, weff = self._static(part)
         win = np.lib.stride_tricks.sliding_window_view(off_pad, N)  # win[k] = off_pad[k:k+N]
         hi = win.shape[0] - 1
         val = np.zeros((c.shape[0], N))
@@ -343,51 +215,509 @@ class _Disc:
             val += c[:, s_, None] * win[np.clip(ostart + s_, 0, hi)]
         return np.einsum("ik,ki->i", weff * node_vals[jc], val)
 
-    def _cut_sum(self, cut, f1_pad, f2_pad):
-        """Σ w · interp(f1 at r) · interp(f2 at the other distance), summed per target."""
-        I, o1, c1, o2, c2, w = cut
-        if I.size == 0:
-            return np.zeros(self.N)
-        P, top = self.pad, self.N + 2 * self.pad - 1
-        v1 = np.zeros(I.size)
-        v2 = np.zeros(I.size)
-        for s_ in range(self.p):
-            v1 += c1[:, s_] * f1_pad[np.clip(o1 + P + s_, 0, top)]
-            v2 += c2[:, s_] * f2_pad[np.clip(o2 + P + s_, 0, top)]
-        return np.bincount(I, weights=w * v1 * v2, minlength=self.N)
-
     def rhs(self, lny, forcing, screened=True):
         """y_new (= RHS/x³) and Q = P/x⁴ at the nodes, for ln y at the nodes."""
-        y = np.exp(lny)
-        inv_y = 1.0 / y
-        N = self.N
-        if self.finite:
-            io = self.i_one
-            # y is only used at k <= 1 in the integrals; above, pad with the Lagrange-safe polynomial
-            lnyp = self._pad(self._extend_top(lny, io), "lin", "lin")
-        else:
-            lnyp = self._pad(lny, "lin", "lin")
+        inv_y = np.exp(-lny)
+        lnyp = self._pad(lny, "lin", "lin")
         inv_y_off = np.exp(-np.clip(lnyp, -700.0, 700.0))
-        jmax = self.i_one if self.finite else N - 1
-        if screened:
-            if self.finite:
-                Q = self._toeplitz(self.C, inv_y, inv_y_off, jmax)
-                Q += self._cut_sum(self.cutC, inv_y_off, inv_y_off)
-            else:
-                Q = self._toeplitz(self.C, inv_y, inv_y_off, jmax)
-        else:
-            Q = np.zeros(N)
+        Q = self._toeplitz(self.C, inv_y, inv_y_off) if screened else np.zeros(self.N)
         R = 1.0 / (1.0 + Q)
-        if self.finite:
-            Rp = self._pad(R, "lin", 1.0)
-        else:
-            Rp = self._pad(R, "lin", R[-1])
+        Rp = self._pad(R, "lin", R[-1])
         Rp[: self.pad] = np.clip(Rp[: self.pad], 0.0, 1.0)
-        SA = self._toeplitz(self.A, inv_y, Rp, jmax, greg=self.finite)
-        SB = self._toeplitz(self.B, R, inv_y_off, N - 1)
-        if self.finite:
-            SB += self._cut_sum(self.cutB, Rp, inv_y_off)
+        SA = self._toeplitz(self.A, inv_y, Rp)
+        SB = self._toeplitz(self.B, R, inv_y_off)
         return forcing * self.x + SA + SB, Q
+
+
+# ----------------------------------------------------------------------------- finite n_max: logit grids
+#: Exact order-12 Gregory end corrections c_r (r = 0..11 from the end) of the trapezoid rule:
+#: Σ_r c_r r^m = B_{m+1}/(m+1) for odd m and 0 for even m < 12 (Euler–Maclaurin), so the corrected
+#: rule is exact for polynomials of degree < 12 at that end.
+_GREG = np.array([-604070113643, 2005806735343, -4610614222085, 8855160034425, -12992378005470,
+                  14353492692966, -11850851772186, 7207333880610, -3137377914375, 925949948795,
+                  -166147043473, 13695779093]) / 2615348736000.0
+
+
+@functools.lru_cache(maxsize=None)
+def _gl01(n):
+    """n-point Gauss–Legendre nodes and weights on [0, 1]."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    return 0.5 * (x + 1), 0.5 * w
+
+
+def _panel(a, b, fa, fb, n):
+    """n-point Gauss–Legendre on the intervals [a, b] (arrays (M,)) -> nodes, weights (M, n).
+
+    An end flagged non-analytic gets a t² substitution (smoothstep if both are): a singular term
+    (x − a)^β becomes t^{2β+1}, so a one-sided power or a tangency end costs no extra points."""
+    t, wt = _gl01(n)
+    a = np.asarray(a, float)[:, None]
+    L = np.asarray(b, float)[:, None] - a
+    fa = np.asarray(fa, bool)[:, None]
+    fb = np.asarray(fb, bool)[:, None]
+    W = np.where(fa & fb, t * t * (3 - 2 * t), np.where(fa, t * t, np.where(fb, 1 - (1 - t) ** 2, t)))
+    D = np.where(fa & fb, 6 * t * (1 - t), np.where(fa, 2 * t, np.where(fb, 2 * (1 - t), 1.0)))
+    return a + L * W, L * D * wt
+
+
+def _lag_uniform(t, N, p):
+    """Clamped p-point Lagrange stencil (indices, coefficients (M, p)) at fractional index t on
+    nodes 0..N-1 (one-sided at the ends).  Prefix/suffix products: exact at the nodes."""
+    base = np.clip(np.floor(t).astype(np.int64) - (p // 2 - 1), 0, N - p)
+    xi = t - base
+    d = np.empty((p, xi.size))  # rows contiguous: the products run over whole rows
+    for r in range(p):
+        np.subtract(xi, r, out=d[r])
+    c = np.empty((p, xi.size))
+    c[0] = 1.0
+    for s in range(1, p):
+        np.multiply(c[s - 1], d[s - 1], out=c[s])
+    suf = np.ones(xi.size)
+    for s in range(p - 1, -1, -1):
+        c[s] *= suf / ((-1) ** (p - 1 - s) * math.factorial(s) * math.factorial(p - 1 - s))
+        suf *= d[s]
+    return base[:, None] + np.arange(p), c.T
+
+
+def _lag_nodes(z, zn):
+    """Lagrange coefficients (M, k) at z (M,) on the fixed nodes zn (k,)."""
+    k = len(zn)
+    c = np.ones((len(z), k))
+    for s in range(k):
+        for r in range(k):
+            if r != s:
+                c[:, s] *= (z - zn[r]) / (zn[s] - zn[r])
+    return c
+
+
+def _graded_edges(u0, u1, f0, f1, hs, w0=1.0, wmax=10.0):
+    """Panel edges on [u0, u1] and per-panel end flags: geometric (ratio 2, first width w0·hs)
+    away from a flagged (non-analytic) end, then uniform panels of width <= wmax·hs."""
+    L = u1 - u0
+    if L <= 0:
+        return np.zeros(0), np.zeros(0, bool), np.zeros(0, bool)
+
+    def grade(flag, room):
+        out, w = [], w0 * hs
+        while flag and sum(out) + w < room and w < wmax * hs:
+            out.append(w)
+            w *= 2
+        return out
+
+    g0 = grade(f0, L / 2 if f1 else L)
+    g1 = grade(f1, L / 2 if f0 else L)
+    mid = L - sum(g0) - sum(g1)
+    n_mid = max(1, int(math.ceil(mid / (wmax * hs) - 1e-9))) if mid > 1e-14 * max(1.0, abs(u0)) else 0
+    e = u0 + np.concatenate([[0.0], np.cumsum(g0 + [mid / max(n_mid, 1)] * n_mid + g1[::-1])])
+    e[-1] = u1
+    n = len(e) - 1
+    fl0, fl1 = np.zeros(n, bool), np.zeros(n, bool)
+    fl0[0], fl1[-1] = f0, f1
+    return e, fl0, fl1
+
+
+def _n_req(lr, nmax):
+    """Angular points for a pair with |ln(r/q)| = lr: the partition's structure near the diagonal
+    needs nmax; far pairs are smooth (checked against 400-point rules: < 1e-13)."""
+    return np.where(lr < 1.0, nmax, np.where(lr < 1.5, nmax // 2, np.where(lr < 3.0, max(12, nmax // 3), 12)))
+
+
+def _arc_groups(a, b, fa, fb, nreq, full):
+    """Angular rules for arcs [a, b], grouped by point count: yields (sel, θ (M, n), w (M, n)).
+    Full circles [0, π] (periodic integrand) use the midpoint rule with 3/4 of the points, arcs
+    Gauss–Legendre with end substitutions where flagged."""
+    n = np.where(full, np.ceil(0.75 * nreq), nreq)
+    n = np.where(b > a, (4 * np.ceil(n / 4)).astype(np.int64), 0)
+    for nv in np.unique(n):
+        if nv == 0:
+            continue
+        for fl in (True, False):
+            sel = np.nonzero((n == nv) & (full == fl))[0]
+            if sel.size == 0:
+                continue
+            if fl:
+                th = np.broadcast_to((np.arange(nv) + 0.5) * math.pi / nv, (sel.size, nv))
+                w = np.full((sel.size, nv), math.pi / nv)
+            else:
+                th, w = _panel(a[sel], b[sel], fa[sel], fb[sel], int(nv))
+            yield sel, th, w
+
+
+class _CutGrid:
+    r"""The nodes of the finite cut-off discretisation (x = n/n_max) and interpolation on them.
+
+    Two logit grids, uniform in s with spacing ≈ h: X0 = expit(s) on (0, 1) (≈ uniform in ln x in the
+    IR, geometric in 1 − x toward 1) and X1 = 1 + expit(s) on (1, 2) (geometric toward both ends),
+    each ending d_min from its end points, plus the end points x = 1, 2 themselves.  The one-sided
+    non-analytic terms of y and P at x = 1 and 2 (powers of the distance times functions of its
+    logarithm) are smooth functions of s, so Lagrange interpolation in s never meets them.
+    Node index space ("R nodes"): [X0 (N0) | 1 | X1 (N1) | 2]; y lives on the first N0 + 1."""
+
+    def __init__(self, x_lo, h, d_min=1e-5, order=8):
+        self.h, self.p, self.d_min = h, order, d_min
+        s_top = math.log((1 - d_min) / d_min)
+        N0 = int(math.ceil((s_top - math.log(x_lo / (1 - x_lo))) / h)) + 1
+        self.s0 = s_top - h * np.arange(N0 - 1, -1, -1)
+        N1 = int(round(2 * s_top / h)) + 1
+        self.h1 = 2 * s_top / (N1 - 1)
+        self.s1 = -s_top + self.h1 * np.arange(N1)
+        self.N0, self.N1 = N0, N1
+        self.X0 = expit(self.s0)
+        self.D0 = expit(-self.s0)        # 1 − X0, without cancellation
+        self.E1 = expit(self.s1)         # X1 − 1
+        self.F1 = expit(-self.s1)        # 2 − X1
+        self.X1 = 1 + self.E1
+        self.I1, self.o1, self.I2 = N0, N0 + 1, N0 + N1 + 1
+        self.x = np.concatenate([self.X0, [1.0], self.X1, [2.0]])
+        self.nr, self.ny = N0 + N1 + 2, N0 + 1
+
+    def stencil(self, x, P=None):
+        """(idx, coef), shape (M, P), with Σ coef·f[idx] = f(x) for f on the R nodes: Lagrange of
+        order p in s; in the last d_min on either side of 1 cubic in the distance through the end
+        node, before 2 linear; constant below the grid (IR) and beyond 2 (R = 1 there)."""
+        x = np.asarray(x, float).ravel()
+        p, N0, N1, o1 = self.p, self.N0, self.N1, self.o1
+        P = max(p, 4) if P is None else P
+        idx = np.zeros((x.size, P), np.int64)
+        c = np.zeros((x.size, P))
+        c[x < self.X0[0], 0] = 1.0
+        sel = (x >= self.X0[0]) & (x <= self.X0[-1])
+        if sel.any():
+            xs = x[sel]
+            idx[sel, :p], c[sel, :p] = _lag_uniform((np.log(xs / (1 - xs)) - self.s0[0]) / self.h, N0, p)
+        sel = (x > self.X0[-1]) & (x <= 1.0)
+        if sel.any():
+            idx[sel, :4] = [N0 - 3, N0 - 2, N0 - 1, N0]
+            c[sel, :4] = _lag_nodes(1.0 - x[sel], np.array([self.D0[-3], self.D0[-2], self.D0[-1], 0.0]))
+        sel = (x > 1.0) & (x < self.X1[0])
+        if sel.any():
+            idx[sel, :4] = [N0, o1, o1 + 1, o1 + 2]
+            c[sel, :4] = _lag_nodes(x[sel] - 1.0, np.array([0.0, self.E1[0], self.E1[1], self.E1[2]]))
+        sel = (x >= self.X1[0]) & (x <= self.X1[-1])
+        if sel.any():
+            xs = x[sel]
+            i_, c_ = _lag_uniform((np.log((xs - 1) / (2 - xs)) - self.s1[0]) / self.h1, N1, p)
+            idx[sel, :p], c[sel, :p] = i_ + o1, c_
+        sel = (x > self.X1[-1]) & (x < 2.0)
+        if sel.any():  # linear: a cubic through the clustered last nodes would amplify their rounding
+            idx[sel, :2] = [o1 + N1 - 1, self.I2]
+            c[sel, :2] = _lag_nodes(2.0 - x[sel], np.array([self.F1[-1], 0.0]))
+        sel = x >= 2.0
+        idx[sel, 0] = self.I2
+        c[sel, 0] = 1.0
+        return idx, c
+
+    def interp(self, f, x):
+        """f (on the R nodes; NaN where unknown) at x, by ``stencil``."""
+        idx, c = self.stencil(x)
+        return np.sum(np.where(c != 0, c * f[idx], 0.0), axis=1)  # unused columns may point at NaN
+
+
+class _CutDisc(_CutGrid):
+    r"""Quadrature of the finite cut-off equations on the logit grids, as bilinear forms
+
+        y(q) = γ q + Σ_{j,l} TG[q, j, l] b_j R_l,      Q(p) = Σ_{j,l} TB[p, j, l] b_j b_l,
+
+    b = 1/y on the first N0 + 1 nodes, R = 1/(1 + Q) on all (R(2) = 1).  Each 2-D integral is split
+    by the partition χ_M (``_chi_m``; ``_chi_p`` for P) into polar parts around k = 0 and m = 0:
+
+    * A (k-polar, Γ): radial k on the X0 nodes (trapezoid in s, spectral: every factor is smooth in
+      s, the cut-off k = 1 is a graded end); angle split where |m| = 1, 2 (R is non-analytic there)
+      into Gauss arcs with end substitutions, midpoint rule if no crossing.
+    * B (m-polar, Γ) and C (k-polar, P, doubled by k <-> m): regular zone (the circle inside the
+      disk |other| <= 1, midpoint rule) and cut zone (Gauss arc ending on the circle |k| = 1 or
+      |m| = 1, substituted end).  Radially: trapezoid in s on the nodes where the radial function
+      is smooth, Gauss panels (graded toward a tangency radius, where it has a (r − r_t)^{5/2}
+      term) near truncated ends; a Gregory junction (order 12) is kept >= ``gap`` (in s) from a
+      tangency and >= ``sep`` from the singular structure of the other polar part (complex
+      r ≈ q e^{±iψ}), where the Gregory rule would lose accuracy."""
+
+    def __init__(self, x_lo, h, d_min=1e-5, order=8, s=6, n_ang=64, n_g=12, gap=3.0, sep=3.0):
+        super().__init__(x_lo, h, d_min, order)
+        self.s, self.n_ang, self.n_g, self.gap, self.sep = s, n_ang, n_g, gap, sep
+        self.mu_max = 10.0 ** (17.0 / s)  # χ_M ~ μ^{−s}: the m-polar part is negligible beyond
+        ia, wa, ro, wo = self.radial(0.0, 1.0, False, False, 0)
+        self.ruleA = (ia, wa)
+
+    # ---- radial rules ---------------------------------------------------------------------
+    def _piece(self, which):
+        if which == 0:
+            return self.s0, self.h, 0, lambda u: expit(u) * expit(-u), lambda u: expit(u)
+        return self.s1, self.h1, self.o1, lambda u: expit(u) * expit(-u), lambda u: 1 + expit(u)
+
+    def _tail(self, which, end):
+        """Weights on 4 nodes of ∫ between the last logit node and the piece end (cubic in the
+        distance to the end; the non-analytic terms there are < 1e-12 at d <= d_min·e^{2h})."""
+        N0, N1, o1 = self.N0, self.N1, self.o1
+        if which == 0:
+            zn, idx = np.array([self.D0[-3], self.D0[-2], self.D0[-1], 0.0]), [N0 - 3, N0 - 2, N0 - 1, N0]
+        elif end == "lo":
+            zn, idx = np.array([self.E1[2], self.E1[1], self.E1[0], 0.0]), [o1 + 2, o1 + 1, o1, N0]
+        else:
+            zn = np.array([self.F1[-3], self.F1[-2], self.F1[-1], 0.0])
+            idx = [o1 + N1 - 3, o1 + N1 - 2, o1 + N1 - 1, self.I2]
+        t, w = _gl01(4)
+        return np.array(idx), (zn[2] * w) @ _lag_nodes(zn[2] * t, zn)
+
+    def radial(self, a, b, fa, fb, which, center=None, ir_tail=False):
+        """Rule for ∫_a^b F(r) dr in piece ``which`` (0: [0, 1], 1: [1, 2]) -> (idx_on, w_on,
+        r_off, w_off).  Ends at 0 (the IR bottom), 1, 2 are natural (graded grid + tail); other ends
+        get Gauss panels in s (graded, substituted if flagged non-analytic) up to the trapezoid."""
+        s, hs, off, dr, rx = self._piece(which)
+        N, J, n_g = len(s), len(_GREG), self.n_g
+        hi_end = 1.0 if which == 0 else 2.0
+        lo_nat = a <= (self.X0[0] if which == 0 else 1.0)
+        hi_nat = b >= hi_end
+        on_i, on_w, off_r, off_w = [], [], [], []
+
+        def sof(x):
+            return math.log(x / (1 - x)) if which == 0 else math.log((x - 1) / (2 - x))
+
+        def gauss(u0, u1, f0, f1):
+            e, fl0, fl1 = _graded_edges(u0, u1, f0, f1, hs)
+            if len(e) >= 2:
+                uu, ww = _panel(e[:-1], e[1:], fl0, fl1, n_g)
+                off_r.append(rx(uu).ravel())
+                off_w.append((ww * dr(uu)).ravel())
+
+        sa = None if lo_nat else sof(a)
+        sb = None if hi_nat else sof(b)
+        jl = 0 if lo_nat else max(0, int(math.ceil((sa + (self.gap if fa else 0.0) - s[0]) / hs - 1e-9)))
+        jh = N - 1 if hi_nat else min(N - 1, int(math.floor((sb - (self.gap if fb else 0.0) - s[0]) / hs + 1e-9)))
+        if center is not None:
+            zc = center * np.exp(0.4j)
+            sc = np.log(zc / (1 - zc)) if which == 0 else np.log((zc - 1) / (2 - zc))
+            ok = np.abs(s - sc) >= self.sep
+            while not lo_nat and jl <= jh and not ok[jl]:
+                jl += 1
+            while not hi_nat and jh >= jl and not ok[jh]:
+                jh -= 1
+        if jh - jl + 1 >= J:
+            w = hs * dr(s[jl:jh + 1])
+            corr = np.zeros(jh - jl + 1)
+            if not (lo_nat and which == 0):  # the IR bottom is a plain truncation
+                corr[0] -= 0.5
+                corr[:J] += _GREG
+            corr[-1] -= 0.5
+            corr[::-1][:J] += _GREG
+            on_i.append(off + np.arange(jl, jh + 1))
+            on_w.append(w * (1 + corr))
+            if not lo_nat:
+                gauss(sa, s[jl], fa, False)
+            elif which == 1:
+                i_, w_ = self._tail(1, "lo")
+                on_i.append(i_)
+                on_w.append(w_)
+            if not hi_nat:
+                gauss(s[jh], sb, False, fb)
+            else:
+                i_, w_ = self._tail(which, "hi")
+                on_i.append(i_)
+                on_w.append(w_)
+        else:  # few nodes: Gauss in s (the logit map extends past the end nodes), Gauss in the
+            # distance over a natural end's tail (non-analytic there: flagged)
+            lo_s = s[0] if lo_nat else sa
+            hi_s = s[-1] if hi_nat else sb
+            if hi_s > lo_s:
+                gauss(lo_s, hi_s, fa and not lo_nat, fb and not hi_nat)
+            if lo_nat and which == 1:
+                end_sing = bool(fb and b - 1.0 <= self.E1[0] * (1 + 1e-9))
+                uu, ww = _panel([0.0], [min(self.E1[0], b - 1.0)], [True], [end_sing], n_g)
+                off_r.append(1.0 + uu[0])
+                off_w.append(ww[0])
+            if hi_nat:
+                last = self.D0[-1] if which == 0 else self.F1[-1]
+                end_sing = bool(fa and hi_end - a <= last * (1 + 1e-9))
+                uu, ww = _panel([0.0], [min(last, hi_end - a)], [True], [end_sing], n_g)
+                off_r.append(hi_end - uu[0])
+                off_w.append(ww[0])
+        if ir_tail and lo_nat and which == 0:
+            # below the grid (R, y held at their first node): the m-polar IR tail ~ (x_lo/q)²
+            u0 = math.log(self.X0[0])
+            uu, ww = _panel(u0 - np.array([24.0, 12.0, 4.0]), u0 - np.array([12.0, 4.0, 0.0]),
+                            np.zeros(3, bool), np.zeros(3, bool), n_g)
+            off_r.append(np.exp(uu).ravel())
+            off_w.append((ww * np.exp(uu)).ravel())
+        cat = lambda L, dt: np.concatenate(L) if L else np.zeros(0, dt)
+        return cat(on_i, np.int64), cat(on_w, float), cat(off_r, float), cat(off_w, float)
+
+    # ---- radial pair lists ------------------------------------------------------------------
+    def segs_gamma(self, t, q):
+        """Radial segments (target, q, a, b, flag_a, flag_b, piece, cut) of the m-polar Γ part."""
+        mm = self.mu_max * q
+        out = []
+        if q < 1.0:
+            out.append((t, q, 0.0, min(1.0 - q, mm), False, False, 0, 0))
+            if 1.0 - q < mm:
+                out.append((t, q, 1.0 - q, min(1.0, mm), True, False, 0, 1))
+                if mm > 1.0:
+                    out.append((t, q, 1.0, min(1.0 + q, 2.0, mm), False, 1.0 + q < mm, 1, 1))
+        elif q == 1.0:
+            out += [(t, q, 0.0, 1.0, False, False, 0, 1), (t, q, 1.0, 2.0, False, False, 1, 1)]
+        else:
+            out += [(t, q, q - 1.0, 1.0, True, False, 0, 1), (t, q, 1.0, 2.0, False, False, 1, 1)]
+            if q + 1.0 > 2.0:
+                out.append((t, q, 2.0, q + 1.0, False, True, 2, 1))
+        return out
+
+    def segs_bubble(self, t, p):
+        """Radial segments of the (k-polar, doubled) bubble: regular r < 1 − p, cut |1 − p| < r < 1."""
+        if p < 1.0:
+            return [(t, p, 0.0, 1.0 - p, False, False, 0, 0), (t, p, 1.0 - p, 1.0, True, False, 0, 1)]
+        if p == 1.0:
+            return [(t, p, 0.0, 1.0, False, False, 0, 1)]
+        return [(t, p, p - 1.0, 1.0, True, False, 0, 1)]
+
+    def pairs(self, segs, ir_tail=False):
+        """(target, q, r, w_r, radial stencil idx, coef, cut) arrays for the segments; on-grid radial
+        points get a one-column stencil."""
+        out = {True: [], False: []}
+        P = max(self.p, 4)
+        for (t, q, a, b, fa, fb, piece, kind) in segs:
+            if b <= a:
+                continue
+            if piece == 2:  # r > 2 (output targets q > 1 only): R = 1; Gauss in ln r
+                e, f0, f1 = _graded_edges(math.log(a), math.log(b), False, fb, 0.1, w0=0.5, wmax=1.0)
+                uu, ww = _panel(e[:-1], e[1:], f0, f1, self.n_g)
+                io, wi, ro, wo = np.zeros(0, np.int64), np.zeros(0), np.exp(uu).ravel(), (ww * np.exp(uu)).ravel()
+            else:
+                io, wi, ro, wo = self.radial(a, b, fa, fb, piece, center=q, ir_tail=ir_tail and kind == 0)
+            if io.size:
+                out[True].append((t, q, self.x[io], wi, io[:, None], np.ones((io.size, 1)), kind))
+            if ro.size:
+                ri, rc = self.stencil(ro, P)
+                on = np.all(rc[:, 1:] == 0, axis=1)  # below the grid: node 0 only
+                if on.any():
+                    out[True].append((t, q, ro[on], wo[on], ri[on, :1], rc[on, :1], kind))
+                if (~on).any():
+                    out[False].append((t, q, ro[~on], wo[~on], ri[~on], rc[~on], kind))
+        res = []
+        for key in (True, False):
+            L = out[key]
+            if not L:
+                continue
+            n = [len(v[2]) for v in L]
+            res.append([np.repeat([v[0] for v in L], n), np.repeat([v[1] for v in L], n),
+                        np.concatenate([v[2] for v in L]), np.concatenate([v[3] for v in L]),
+                        np.concatenate([v[4] for v in L]), np.concatenate([v[5] for v in L]),
+                        np.repeat([v[6] for v in L], n)])
+        return res
+
+    # ---- points --------------------------------------------------------------------------------
+    def points_A(self, tg, qs):
+        """k-polar Γ part: (target, radial b node j, R stencil (idx, coef·weight)) per angle."""
+        ia, wa = self.ruleA
+        M = len(qs) * len(ia)
+        T = np.repeat(tg, len(ia))
+        q = np.repeat(qs, len(ia))
+        j = np.tile(ia, len(qs))
+        r = self.x[j]
+        wr = np.tile(wa, len(qs))
+        c1 = (q * q + r * r - 1.0) / (2 * q * r)
+        c2 = (q * q + r * r - 4.0) / (2 * q * r)
+        x1 = (c1 > -1) & (c1 < 1)
+        x2 = (c2 > -1) & (c2 < 1)
+        t1 = np.arccos(np.clip(c1, -1, 1))
+        t2 = np.arccos(np.clip(c2, -1, 1))
+        nreq = _n_req(np.abs(np.log(r / q)), self.n_ang)
+        full = ~x1 & ~x2
+        zero, F = np.zeros(M), np.zeros(M, bool)
+        # no crossing of |m| = 1, 2: one full circle; else the arcs [0, θ1], [θ1, θ2], [θ2, π]
+        arcs = [(zero, np.where(full, math.pi, t1), F, x1, full),
+                (t1, np.where(full, t1, t2), x1, x2, F), (t2, np.where(full, t2, math.pi), x2, F, F)]
+        out = []
+        for (a, b, fa, fb, fl) in arcs:
+            for sel, th, w in _arc_groups(a, b, fa, fb, nreq, fl):
+                qq, rr = q[sel][:, None], r[sel][:, None]
+                m = np.sqrt((qq - rr) ** 2 + 4 * qq * rr * np.sin(0.5 * th) ** 2)
+                chi_k = 1.0 - _chi_m(rr / qq, m / qq, self.s)
+                wt = (wr[sel][:, None] * w) * qq * rr * rr * np.sin(th) ** 4 / m**4 * chi_k
+                li, lc = self.stencil(m)
+                n = th.shape[1]
+                out.append((np.repeat(T[sel], n), np.repeat(j[sel], n), li, lc * wt.reshape(-1, 1)))
+        return out
+
+    def points_arc(self, pairs, part):
+        """m-polar Γ part ("B": per-angle b(|k|), per-pair R(r)) or the bubble ("C": per-pair b(r),
+        per-angle b(m)) -> (target, radial stencil idx, coef, angular stencil idx, coef·weight)."""
+        T, q, r, wr, ri, rc, kind = pairs
+        M = q.size
+        cut = kind == 1
+        tb = np.where(cut, np.arccos(np.clip((q * q + r * r - 1.0) / (2 * q * r), -1, 1)), math.pi)
+        nreq = _n_req(np.abs(np.log(r / q)), self.n_ang)
+        out = []
+        for sel, th, w in _arc_groups(np.zeros(M), tb, np.zeros(M, bool), cut, nreq, ~cut):
+            qq, rr = q[sel][:, None], r[sel][:, None]
+            o = np.sqrt((qq - rr) ** 2 + 4 * qq * rr * np.sin(0.5 * th) ** 2)
+            o = np.minimum(o, 1.0)  # |k| (B) and |m| (C) <= 1 by construction: only rounding can exceed it
+            s4 = np.sin(th) ** 4
+            if part == "B":
+                wt = wr[sel][:, None] * w * qq * rr * s4 / o**3 * _chi_m(o / qq, rr / qq, self.s)
+            else:
+                wt = wr[sel][:, None] * w * rr * rr * s4 / o**3 * _chi_p(rr / qq, o / qq, self.s)
+            li, lc = self.stencil(o)
+            n = th.shape[1]
+            out.append((np.repeat(T[sel], n), np.repeat(ri[sel], n, axis=0), np.repeat(rc[sel], n, axis=0), li,
+                        lc * wt.reshape(-1, 1)))
+        return out
+
+    # ---- assembled forms -----------------------------------------------------------------------
+    def tensors(self, screened=True, block=24):
+        """TG (ny, ny, nr) and TB (nr − 1, ny, ny) (symmetric in its last two indices; None if not
+        screened), accumulated per block of targets."""
+        ny, nr = self.ny, self.nr
+        yq = self.x[:ny]
+        TG = np.zeros((ny, ny, nr))
+        for i0 in range(0, ny, block):
+            tg = np.arange(i0, min(ny, i0 + block))
+            sub = np.zeros(len(tg) * ny * nr)
+            for (T, j, li, lc) in self.points_A(tg - i0, yq[tg]):
+                sub += np.bincount(((T[:, None] * ny + j[:, None]) * nr + li).ravel(), lc.ravel(), sub.size)
+            segs = [sg for t in tg for sg in self.segs_gamma(int(t - i0), float(yq[t]))]
+            for pr in self.pairs(segs, ir_tail=True):
+                for (T, ri, rc, li, lw) in self.points_arc(pr, "B"):
+                    flat = ((T[:, None, None] * ny + li[:, :, None]) * nr + ri[:, None, :]).ravel()
+                    sub += np.bincount(flat, (lw[:, :, None] * rc[:, None, :]).ravel(), sub.size)
+            TG[i0:i0 + len(tg)] = sub.reshape(len(tg), ny, nr)
+        if not screened:
+            return TG, None
+        nq = nr - 1
+        TB = np.zeros((nq, ny, ny))
+        for i0 in range(0, nq, block):
+            tg = np.arange(i0, min(nq, i0 + block))
+            sub = np.zeros(len(tg) * ny * ny)
+            segs = [sg for t in tg for sg in self.segs_bubble(int(t - i0), float(self.x[t]))]
+            for pr in self.pairs(segs):
+                for (T, ri, rc, li, lw) in self.points_arc(pr, "C"):
+                    flat = ((T[:, None, None] * ny + ri[:, None, :]) * ny + li[:, :, None]).ravel()
+                    sub += np.bincount(flat, (lw[:, :, None] * rc[:, None, :]).ravel(), sub.size)
+            sub = sub.reshape(len(tg), ny, ny)
+            TB[i0:i0 + len(tg)] = 0.5 * (sub + sub.transpose(0, 2, 1))
+        return TG, TB
+
+    def gamma_direct(self, qs, b, R):
+        """y(q) − γq at arbitrary targets q (direct sums, no tensor): the Nyström evaluation of the
+        Γ equation, used for the output nodes above the cut-off."""
+        qs = np.asarray(qs, float)
+        out = np.zeros(qs.size)
+        tg = np.arange(qs.size)
+        for (T, j, li, lc) in self.points_A(tg, qs):
+            out += np.bincount(T, b[j] * np.sum(lc * R[li], axis=1), qs.size)
+        segs = [sg for t in tg for sg in self.segs_gamma(int(t), float(qs[t]))]
+        for pr in self.pairs(segs, ir_tail=True):
+            for (T, ri, rc, li, lw) in self.points_arc(pr, "B"):
+                out += np.bincount(T, np.sum(rc * R[ri], axis=1) * np.sum(lw * b[li], axis=1), qs.size)
+        return out
+
+    def bubble_direct(self, ps, b):
+        """Q(p) at arbitrary p (direct sums)."""
+        ps = np.asarray(ps, float)
+        out = np.zeros(ps.size)
+        segs = [sg for t in range(ps.size) for sg in self.segs_bubble(t, float(ps[t]))]
+        for pr in self.pairs(segs):
+            for (T, ri, rc, li, lw) in self.points_arc(pr, "C"):
+                out += np.bincount(T, np.sum(rc * b[ri], axis=1) * np.sum(lw * b[li], axis=1), ps.size)
+        return out
 
 
 # ----------------------------------------------------------------------------- public API
@@ -402,7 +732,8 @@ class ScreenedContinuousSolution:
     n_valid : (lo, hi) range of n where ``gamma`` is reported (away from the grid ends).
     residual : max relative residual of the discrete equations over the valid range.
     iterations, converged, message, elapsed.
-    h, order : grid spacing in ln n and interpolation order (for convergence studies).
+    h, order : grid spacing (in ln n for n_max = ∞, in the logit coordinate s with a cut-off) and
+        interpolation order (for convergence studies).
     """
 
     g: float
@@ -420,26 +751,18 @@ class ScreenedContinuousSolution:
     order: int
     screened: bool
     i_one: int | None = None
+    _cut: dict | None = field(default=None, repr=False, compare=False)
 
-    def _interp(self, arr_log, n, full=False, split=True):
+    # -- n_max = ∞: Lagrange in ln n on the uniform grid
+    def _interp(self, arr_log, n, full=False):
         n = np.asarray(n, float)
-        if np.any(~(n > 0)) or np.any(~np.isfinite(n)):
-            raise ValueError("n must be positive and finite")
         lo, hi = (self.n[0], self.n[-1]) if full else self.n_valid
-        if np.any(n < lo * (1 - 1e-12)) or np.any(n > hi * (1 + 1e-12)):
-            raise ValueError(f"n outside the solved range [{lo:.3g}, {hi:.3g}] (pass n_range to the solver)")
+        self._check_range(n, lo, hi)
         u = np.log(self.n)
         t = (np.log(n) - u[0]) / (u[1] - u[0])
         p = self.order
-        o, _ = _lagrange(t, p)
-        lo = np.zeros(o.shape, np.int64)
-        hi = np.full(o.shape, len(u) - p)
-        if self.i_one is not None and split:
-            # Γ is only C¹ at n = n_max: never let a stencil straddle it
-            below = t <= self.i_one + 1e-9
-            hi = np.where(below, self.i_one - p + 1, hi)
-            lo = np.where(below, 0, self.i_one)
-        o = np.clip(o, lo, hi)
+        o, c = _lagrange(t, p)
+        o = np.clip(o, 0, len(u) - p)
         xi = t - o
         c = np.ones(t.shape + (p,))
         for s in range(p):
@@ -448,11 +771,57 @@ class ScreenedContinuousSolution:
                     c[..., s] *= (xi - r) / (s - r)
         return np.sum(c * arr_log[o[..., None] + np.arange(p)], axis=-1)
 
+    @staticmethod
+    def _check_range(n, lo, hi):
+        if np.any(~(n > 0)) or np.any(~np.isfinite(n)):
+            raise ValueError("n must be positive and finite")
+        if np.any(n < lo * (1 - 1e-12)) or np.any(n > hi * (1 + 1e-12)):
+            raise ValueError(f"n outside the solved range [{lo:.3g}, {hi:.3g}] (pass n_range to the solver)")
+
+    # -- finite n_max: interpolation in the logit coordinate (module docstring)
+    def _ensure_above(self, x_max):
+        """Γ/x³ on the X1 nodes (x > 1) needed to interpolate up to x_max, by the quadrature of the
+        Γ equation at those targets (Nyström; computed once, on the first request above n_max)."""
+        c = self._cut
+        d = c["grid"]
+        need = min(d.N1, int(np.sum(d.X1 <= x_max)) + self.order) if x_max > 1 else 0
+        if need > c["n_out"]:
+            xo = d.X1[c["n_out"]:need]
+            c["ly"][d.o1 + c["n_out"]:d.o1 + need] = np.log(c["gam"] * xo + d.gamma_direct(xo, c["b"], c["R"]))
+            if need == d.N1:
+                c["ly"][d.I2] = math.log(c["gam"] * 2.0 + d.gamma_direct([2.0], c["b"], c["R"])[0])
+            c["n_out"] = need
+
+    def _ly_cut(self, n):
+        """ln(Γ/n³) at n (array) from the logit-grid nodes."""
+        x = np.asarray(n, float) / self.nmax
+        if x.size and x.max() > 1.0:
+            self._ensure_above(float(x.max()))
+        c = self._cut
+        return c["grid"].interp(c["ly"], x)
+
+    def _lq_cut(self, n):
+        """ln(P/n⁴) at n < 2 n_max: ln Q below n_max, ln Q − 3.5 ln(1 − x²/4) interpolated above (P
+        vanishes like (1 − x²/4)^{7/2} at x = n/n_max -> 2, so that ratio is smooth there)."""
+        c = self._cut
+        x = np.asarray(n, float) / self.nmax
+        out = np.empty(x.shape)
+        lo = x <= 1.0
+        if lo.any():
+            out[lo] = c["grid"].interp(c["lq"], x[lo])
+        if (~lo).any():
+            xs = x[~lo]
+            out[~lo] = c["grid"].interp(c["la"], xs) + 3.5 * np.log1p(-xs * xs / 4)
+        return out
+
     def gamma(self, n):
         """Γ(n) (vectorised) for n in ``n_valid``."""
         n_arr = np.asarray(n, float)
-        ly = self._interp(np.log(self.values / self.n**3), n_arr)
-        out = n_arr**3 * np.exp(ly)
+        if self._cut is not None:
+            self._check_range(n_arr, *self.n_valid)
+            out = n_arr**3 * np.exp(self._ly_cut(n_arr.ravel()).reshape(n_arr.shape))
+        else:
+            out = n_arr**3 * np.exp(self._interp(np.log(self.values / self.n**3), n_arr))
         return out if out.ndim else float(out)
 
     __call__ = gamma
@@ -460,12 +829,11 @@ class ScreenedContinuousSolution:
     def bubble(self, n):
         """P(n) (vectorised) for n in ``n_valid`` (with a cut-off: up to 2 n_max, P = 0 beyond)."""
         n_arr = np.asarray(n, float)
-        if self.i_one is not None:
+        if self._cut is not None:
             if np.any(n_arr < self.n_valid[0] * (1 - 1e-12)):
                 raise ValueError(f"n below the solved range {self.n_valid[0]:.3g}")
             return self.bubble_full(n_arr)
-        q = self._interp(self.bubble_values / self.n**4, n_arr, split=False)
-        out = n_arr**4 * q
+        out = n_arr**4 * self._interp(self.bubble_values / self.n**4, n_arr)
         return out if out.ndim else float(out)
 
     def gamma_full(self, n):
@@ -477,7 +845,12 @@ class ScreenedContinuousSolution:
         out = np.empty_like(n_arr)
         out[lo] = n_arr[lo] ** 3 * math.exp(ly[0])
         if np.any(~lo):
-            out[~lo] = n_arr[~lo] ** 3 * np.exp(self._interp(ly, n_arr[~lo], True))
+            m = n_arr[~lo]
+            if self._cut is not None:
+                self._check_range(m, self.n[0], 2 * self.nmax)
+                out[~lo] = m**3 * np.exp(self._ly_cut(m))
+            else:
+                out[~lo] = m**3 * np.exp(self._interp(ly, m, True))
         return out if out.ndim else float(out)
 
     def bubble_full(self, n):
@@ -489,17 +862,26 @@ class ScreenedContinuousSolution:
         out[lo] = n_arr[lo] ** 4 * qv[0]
         mid = (~lo) & (n_arr < (2 * self.nmax if math.isfinite(self.nmax) else np.inf))
         if np.any(mid):
-            out[mid] = n_arr[mid] ** 4 * self._interp(qv, n_arr[mid], True, split=False)
+            m = n_arr[mid]
+            if self._cut is not None:
+                out[mid] = m**4 * np.exp(self._lq_cut(m))
+            else:
+                out[mid] = m**4 * self._interp(qv, m, True)
         return out if out.ndim else float(out)
 
     def local_exponent(self, n):
         """d ln Γ / d ln n (from the interpolant; 3 for the bare SCE's IR, 4 − η for a screened IR)."""
         n_arr = np.asarray(n, float)
-        self._interp(np.zeros(len(self.n)), n_arr)  # range check
+        self._check_range(n_arr, *self.n_valid)
         e = 1e-3
-        ly = np.log(self.values / self.n**3)
-        d = (self._interp(ly, n_arr * math.exp(e), True) - self._interp(ly, n_arr * math.exp(-e), True)) / (2 * e)
-        return 3.0 + d
+        if self._cut is not None:
+            d = (self._ly_cut(n_arr.ravel() * math.exp(e)) - self._ly_cut(n_arr.ravel() * math.exp(-e))) / (2 * e)
+            d = d.reshape(n_arr.shape)
+        else:
+            ly = np.log(self.values / self.n**3)
+            d = (self._interp(ly, n_arr * math.exp(e), True) - self._interp(ly, n_arr * math.exp(-e), True)) / (2 * e)
+        out = 3.0 + d
+        return out if out.ndim else float(out)
 
 
 def _check(g, nmax):
@@ -517,68 +899,59 @@ def _check(g, nmax):
 
 
 def solve_screened_continuous(g, nmax=math.inf, *, n_range=None, h=None, order=8, tol=1e-10, s=6,
-                              n_ang=32, screened=True, maxiter=60, decades_below=4.0):
+                              n_ang=None, screened=True, maxiter=60, decades_below=4.0):
     r"""Solve the continuum SCSA equations (module docstring) for Γ(n), P(n).
 
     Parameters
     ----------
     g : float >= 0.  nmax : float > 0 or ``math.inf`` (then g > 0).
     n_range : (n_lo, n_hi) where Γ is wanted; default (min(1, n_max/8), n_max·√2) with a cut-off
-        (box-lattice corners included) and (1, 1e3) without.
-    h : grid spacing in ln n (default ln2/12 ≈ 0.058 with a cut-off, ln2/8 without).  order : Lagrange order.
+        (box-lattice corners included; n_hi <= 2 n_max) and (1, 1e3) without.
+    h : grid spacing: in the logit coordinate s with a cut-off (default 0.1), in ln n without
+        (default ln2/8).  order : Lagrange order.
     tol : required max relative residual of the discretised equations (ConvergenceError otherwise).
-    s : partition-of-unity exponent; n_ang : angular points near the diagonal.
+    s : partition-of-unity exponent; n_ang : angular points near the diagonal (default 64 with a
+        cut-off, 32 without).
     screened : False sets P ≡ 0 (then the equation is eq:cont integ eq — a check).
+    maxiter : Newton iterations (Newton–Krylov iterations without a cut-off).
     decades_below : grid extends this many decades below n_lo (IR contributions truncated there).
     """
     t0 = time.perf_counter()
     g, nmax = _check(g, nmax)
     finite = math.isfinite(nmax)
-    h = (math.log(2.0) / (12 if finite else 8)) if h is None else float(h)
-    if finite:
-        K2 = math.log(2.0) / h
-        if abs(K2 - round(K2)) > 1e-9:
-            raise ValueError("with a cut-off, h must be ln2/K for an integer K (x = 1 and 2 are nodes)")
+    if h is not None:
+        h = float(h)
+        if not (0 < h <= 0.3):
+            raise ValueError(f"h must be in (0, 0.3], got {h!r}")
     if n_range is None:
         n_range = (min(1.0, nmax / 8), nmax * math.sqrt(2)) if finite else (1.0, 1e3)
     n_lo, n_hi = map(float, n_range)
     if not (0 < n_lo < n_hi):
         raise ValueError("n_range must satisfy 0 < n_lo < n_hi")
     if finite:
-        scale = nmax
-        if n_hi > 2 * nmax:
+        if n_hi > 2 * nmax * (1 + 1e-12):
             raise ValueError("with a cut-off, n_range may reach at most 2 n_max")
-        x_lo = n_lo / scale * 10.0 ** (-decades_below)
-        i_one = int(math.ceil(-math.log(x_lo) / h))
-        u0 = -i_one * h
-        N = i_one + 2 * int(round(math.log(2.0) / h)) + 1  # up to x = 4: R(m) = 1 nodes for m in (2, 3]
-        forcing = g * nmax
-    else:
-        scale = 1.0 / g
-        x_lo = n_lo / scale * 10.0 ** (-decades_below)
-        x_hi = max(n_hi / scale, 1.0) * 1e5  # UV truncation error ~ (x/x_hi)²
-        u0 = math.log(x_lo)
-        N = int(math.ceil((math.log(x_hi) - u0) / h)) + 1
-        i_one = None
-        forcing = 1.0
-    disc = _Disc(u0, N, h, finite, s=s, order=order, n_ang=n_ang, i_one=i_one, dmin=-int(round(14 / h)))
+        return _solve_cutoff(g, nmax, n_lo, min(n_hi, 2 * nmax), 0.1 if h is None else h, order, tol, s,
+                             64 if n_ang is None else int(n_ang), screened, maxiter, decades_below, t0)
+    h = math.log(2.0) / 8 if h is None else h
+    scale = 1.0 / g
+    x_lo = n_lo / scale * 10.0 ** (-decades_below)
+    x_hi = max(n_hi / scale, 1.0) * 1e5  # UV truncation error ~ (x/x_hi)²
+    u0 = math.log(x_lo)
+    N = int(math.ceil((math.log(x_hi) - u0) / h)) + 1
+    disc = _Disc(u0, N, h, s=s, order=order, n_ang=32 if n_ang is None else int(n_ang), dmin=-int(round(14 / h)))
     x = disc.x
     # start: the bare SCE continuum solution (eq:cont integ eq)
     from .continuous import solve_continuous
 
     bare = solve_continuous(g, nmax)
-    xx = np.minimum(x, 1.0) if finite else x
-    G0 = np.asarray(bare.gamma(xx * scale), float) / scale**3
-    if finite:
-        G0 = G0 + forcing * (x**4 - xx**4)
-    lny0 = np.log(G0 / x**3)
+    lny0 = np.log(np.asarray(bare.gamma(x * scale), float) / scale**3 / x**3)
 
     def F(lny):
-        y, _ = disc.rhs(lny, forcing, screened)
+        y, _ = disc.rhs(lny, 1.0, screened)
         return lny - np.log(y)
 
     valid = (x >= n_lo / scale * (1 - 1e-12)) & (x <= n_hi / scale * (1 + 1e-12))
-    # Newton–Krylov on ln y
     it = [0]
 
     def cb(xk, fk):
@@ -591,21 +964,101 @@ def solve_screened_continuous(g, nmax=math.inf, *, n_range=None, h=None, order=8
     except NoConvergence as e:
         lny = e.args[0]
         ok = False
-    y, Q = disc.rhs(lny, forcing, screened)
-    res_all = np.abs(np.exp(lny) / y - 1)
-    res = float(np.max(res_all[valid]))
+    y, Q = disc.rhs(lny, 1.0, screened)
+    res = float(np.max(np.abs(np.exp(lny) / y - 1)[valid]))
     if not ok or res > tol:
         raise ConvergenceError(f"solve_screened_continuous(g={g:g}, nmax={nmax:g}) missed tol={tol:g}",
                                residual=res, iterations=it[0])
-    G = np.exp(lny) * x**3
     n_nodes = x * scale
-    vals = G * scale**3
+    vals = np.exp(lny) * x**3 * scale**3
     bub = Q * x**4 * scale**4
-    xs_valid = (n_lo, n_hi)
     for a in (n_nodes, vals, bub):
         a.setflags(write=False)
     return ScreenedContinuousSolution(
-        g=g, nmax=nmax, n=n_nodes, values=vals, bubble_values=bub, n_valid=xs_valid, residual=res,
+        g=g, nmax=nmax, n=n_nodes, values=vals, bubble_values=bub, n_valid=(n_lo, n_hi), residual=res,
         iterations=it[0], converged=True,
         message=f"converged: max relative residual {res:.2e} on [{n_lo:g}, {n_hi:g}] ({N} nodes, h = {h:.4f})",
-        elapsed=time.perf_counter() - t0, h=h, order=order, screened=bool(screened), i_one=i_one)
+        elapsed=time.perf_counter() - t0, h=h, order=order, screened=bool(screened))
+
+
+def _solve_cutoff(g, nmax, n_lo, n_hi, h, order, tol, s, n_ang, screened, maxiter, decades_below, t0):
+    """The finite cut-off solve on the logit grids (``_CutDisc``): Newton with the exact Jacobian of
+    the bilinear forms, u = ln y on the nodes x <= 1; then Γ on the nodes (1, n_hi] by the quadrature
+    itself (Nyström) and P everywhere from the bubble form."""
+    gam = g * nmax
+    disc = _CutDisc(n_lo / nmax * 10.0 ** (-decades_below), h, order=order, s=s, n_ang=n_ang)
+    TG, TB = disc.tensors(screened)
+    ny, nr = disc.ny, disc.nr
+    xy = disc.x[:ny]
+    TG2 = TG.reshape(ny * ny, nr)
+    TB2 = None if TB is None else TB.reshape((nr - 1) * ny, ny)
+
+    def state(u):
+        b = np.exp(-u)
+        if TB2 is None:
+            Q, G = np.zeros(nr - 1), None
+        else:
+            G = (TB2 @ b).reshape(nr - 1, ny)  # ½ dQ/db
+            Q = G @ b
+        R = np.append(1.0 / (1.0 + Q), 1.0)
+        M1 = (TG2 @ R).reshape(ny, ny)
+        yn = gam * xy + M1 @ b
+        return b, Q, R, M1, G, yn
+
+    from .continuous import solve_continuous
+
+    u = np.log(np.asarray(solve_continuous(g, nmax).gamma(xy * nmax), float) / (xy * nmax) ** 3)
+    b, Q, R, M1, G, yn = state(u)
+    Fv = u - np.log(yn)
+    it = 0
+    while np.max(np.abs(Fv)) > 0.1 * tol and it < maxiter:
+        # dy/db = M1 + (Σ_j b_j TG[:, j, l]) dR_l/db, dR/db = −R² dQ/db
+        Jb = M1.copy()
+        if G is not None:
+            M2 = np.matmul(b, TG)[:, : nr - 1]
+            Jb -= M2 @ ((R[:-1] ** 2)[:, None] * (2.0 * G))
+        J = np.eye(ny) + Jb * (b[None, :] / yn[:, None])  # dF/du, F = u − ln y_new(e^{−u})
+        du = np.linalg.solve(J, -Fv)
+        lam, f0 = 1.0, np.max(np.abs(Fv))
+        while True:  # damped if the full step does not reduce the residual
+            un = u + lam * du
+            st = state(un)
+            Fn = un - np.log(st[5])
+            if np.max(np.abs(Fn)) < f0 or lam < 1e-3:
+                break
+            lam *= 0.5
+        u, (b, Q, R, M1, G, yn), Fv = un, st, Fn
+        it += 1
+    valid = (xy >= n_lo / nmax * (1 - 1e-12)) & (xy <= n_hi / nmax * (1 + 1e-12))
+    res = float(np.max(np.abs(np.exp(u) / yn - 1)[valid]))
+    if res > tol or not np.all(np.isfinite(u)):
+        raise ConvergenceError(f"solve_screened_continuous(g={g:g}, nmax={nmax:g}) missed tol={tol:g}",
+                               residual=res, iterations=it)
+    # Γ above the cut-off: on demand (``_ensure_above``), by the quadrature at the X1 nodes
+    b_all = np.zeros(nr)
+    b_all[:ny] = b
+    ly = np.full(nr, np.nan)
+    ly[:ny] = u
+    Qall = np.append(Q, 0.0)
+    with np.errstate(divide="ignore"):
+        lq = np.log(Qall)
+    lq[-1] = np.nan
+    # ln(P/ε^{7/2}), ε = 1 − x²/4, on [1, 2): smooth up to x = 2, where it is extrapolated by a
+    # quadratic in 2 − x through nodes at 2 − x ≈ 1e-3, 5e-4, 2.5e-4 (the last nodes are too close
+    # together: extrapolating from them would amplify their rounding ~100-fold)
+    la = np.full(nr, np.nan)
+    la[disc.I1:disc.I2] = lq[disc.I1:disc.I2] - 3.5 * np.log1p(-disc.x[disc.I1:disc.I2] ** 2 / 4)
+    kx = [int(np.argmin(np.abs(np.log(disc.F1 / d_)))) for d_ in (1e-3, 5e-4, 2.5e-4)]
+    la[disc.I2] = float(_lag_nodes(np.zeros(1), disc.F1[kx])[0] @ la[disc.o1 + np.array(kx)]) if screened else -np.inf
+    n_nodes = xy * nmax
+    vals = np.exp(u) * n_nodes**3
+    bub = Q[:ny] * n_nodes**4
+    for a in (n_nodes, vals, bub):
+        a.setflags(write=False)
+    cut = {"grid": disc, "ly": ly, "lq": lq, "la": la, "b": b_all, "R": R, "gam": gam, "n_out": 0}
+    return ScreenedContinuousSolution(
+        g=g, nmax=nmax, n=n_nodes, values=vals, bubble_values=bub, n_valid=(n_lo, n_hi), residual=res,
+        iterations=it, converged=True,
+        message=(f"converged: max relative residual {res:.2e} on [{n_lo:g}, {min(n_hi, nmax):g}] "
+                 f"({ny} + {disc.N1 + 1} logit nodes, h = {h:.4f})"),
+        elapsed=time.perf_counter() - t0, h=h, order=order, screened=bool(screened), i_one=disc.N0, _cut=cut)

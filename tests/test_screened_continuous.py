@@ -1,5 +1,7 @@
-"""Tests of the continuum SCSA (sce.screened_continuous): P = 0 limit, quad re-evaluation, refinement."""
+"""Tests of the continuum SCSA (sce.screened_continuous): quadrature identities, the P = 0 limit,
+independent nested quadrature of both equations, grid refinement, n_max = ∞."""
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -7,43 +9,192 @@ from scipy.integrate import quad
 
 from sce.continuous import solve_continuous
 from sce.errors import ConvergenceError
-from sce.screened_continuous import ETA_SCSA, _Disc, solve_screened_continuous
-
-
-H8 = math.log(2) / 8  # coarser than the default ln2/12: keeps the suite fast (Γ accuracy ~5e-6)
+from sce.screened_continuous import ETA_SCSA, _CutDisc, solve_screened_continuous
 
 
 @pytest.fixture(scope="module")
 def sol8():
-    return solve_screened_continuous(0.05, 8, h=H8)
+    """The default solve (h = 0.1 in the logit coordinate) at g = 0.05, n_max = 8."""
+    return solve_screened_continuous(0.05, 8)
 
 
+# ----------------------------------------------------------------------------- independent reference
+_GX, _GW = np.polynomial.legendre.leggauss(8)
+
+
+class _Ref:
+    """Right-hand sides of both equations on a solution's own interpolants (``gamma_full``,
+    ``bubble_full``), by nested quadrature that shares nothing with the solver: outer radial
+    integral (polar around k = 0) by adaptive scipy quad with breakpoints at the special radii and
+    at the Γ interpolant's nodes; inner angle by 8-point Gauss panels split at every angle where the
+    other distance crosses an interpolation node (one polynomial piece per panel), at the crossings
+    of n_max, 2 n_max, and graded toward θ = 0 (scale |q − k|)."""
+
+    def __init__(self, sol, eps=1e-11, outer_nodes=True):
+        self.s, self.nm, self.eps, self.outer_nodes = sol, sol.nmax, eps, outer_nodes
+        self.fin = math.isfinite(sol.nmax)
+        if sol._cut is not None:
+            x = sol._cut["grid"].x
+            self.np_, self.ng = np.sort(x[:-1] * sol.nmax), np.sort(x * sol.nmax)
+        else:
+            self.np_ = self.ng = np.asarray(sol.n)
+
+    @staticmethod
+    def _grade(d, top):
+        out, v = [], max(d, 1e-9) / 16
+        while d < 4.0 and v < top:
+            out.append(v)
+            v *= 3
+        return out
+
+    def _rule(self, a, c, extra, top, nodes):
+        """Panels on [0, top] for m(θ)² = a − 2c cos θ (node crossings, extra points)."""
+        lo, hi = math.sqrt(max(a - 2 * c, 0.0)), math.sqrt(a - 2 * c * math.cos(top))
+        mk = nodes[(nodes > lo) & (nodes < hi)]
+        th = list(np.arccos(np.clip((a - mk * mk) / (2 * c), -1, 1))) + extra
+        e = np.array(sorted(set([0.0, top] + [t for t in th if 0 < t < top])))
+        t = 0.5 * (e[1:] - e[:-1])[:, None] * (_GX + 1) + e[:-1, None]
+        return t.ravel(), (0.5 * (e[1:] - e[:-1])[:, None] * _GW).ravel()
+
+    def _outer(self, f, lo, top, pts, c):
+        if self.outer_nodes:  # the Γ interpolant's stencil changes at its nodes
+            nd = self.ng[(self.ng > max(lo, 1e-3 * c)) & (self.ng < min(top, 1e3 * c))]
+        else:  # a geometric net only (accuracy ~1e-9)
+            nd = c * np.exp(np.arange(-20.0, 14.0))
+            nd = nd[(nd > lo) & (nd < top)]
+        if len(nd) > 200:
+            nd = nd[np.linspace(0, len(nd) - 1, 200).astype(int)]
+        e = sorted(set([lo, top] + [p for p in pts if lo < p < top] + list(nd)))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return sum(quad(f, a, b, epsabs=0, epsrel=self.eps, limit=500)[0] for a, b in zip(e[:-1], e[1:]))
+
+    def gamma(self, q):
+        """g q⁴ + ∫ dk k/Γ(k) ∫_0^π dθ (q k sinθ)⁴ / (m⁴ + P(m))  (= ½ ∫ d²k over the disk)."""
+        top = self.nm if self.fin else 0.5 * float(self.s.n[-1])
+
+        def inner(k):
+            ex = self._grade(abs(q - k) / math.sqrt(q * k), math.pi)
+            for c in ((self.nm, 2 * self.nm) if self.fin else ()):
+                cc = (q * q + k * k - c * c) / (2 * q * k)
+                if -1 < cc < 1:
+                    ex.append(math.acos(cc))
+            th, w = self._rule(q * q + k * k, q * k, ex, math.pi, self.np_)
+            m2 = (q - k) ** 2 + 4 * q * k * np.sin(0.5 * th) ** 2
+            f = (q * k * np.sin(th)) ** 4 / (m2 * m2 + self.s.bubble_full(np.sqrt(m2)))
+            return k * float(w @ f) / float(self.s.gamma_full(k))
+
+        pts = [q] + ([abs(q - self.nm), abs(q - 2 * self.nm)] if self.fin else [])
+        return self.s.g * q**4 + self._outer(inner, 0.0, top, pts, q)
+
+    def bubble(self, p):
+        """½ ∫ dk k/Γ(k) ∫_0^{θ_b} dθ (p k sinθ)⁴ / Γ(|p − k|) over the lens (= ¼ ∫ d²k)."""
+        lo, top = (max(0.0, p - self.nm), self.nm) if self.fin else (0.0, 0.5 * float(self.s.n[-1]))
+
+        def inner(k):
+            tb = math.pi
+            if self.fin:
+                c = (p * p + k * k - self.nm**2) / (2 * p * k)
+                if c >= 1:
+                    return 0.0
+                tb = math.acos(max(c, -1.0))
+            th, w = self._rule(p * p + k * k, p * k, self._grade(abs(p - k) / math.sqrt(p * k), tb), tb, self.ng)
+            m = np.sqrt((p - k) ** 2 + 4 * p * k * np.sin(0.5 * th) ** 2)
+            m = np.minimum(m, self.nm) if self.fin else m
+            return k * float(w @ ((p * k * np.sin(th)) ** 4 / self.s.gamma_full(m))) / float(self.s.gamma_full(k))
+
+        return 0.5 * self._outer(inner, lo, top, [p] + ([self.nm - p] if self.fin else []), p)
+
+
+# ----------------------------------------------------------------------------- the quadrature alone
 def test_bare_kernel_identity_exact():
-    """With P = 0 and Γ = k³ the partitioned quadrature must give eq:cont integ eq's closed form
-    (3π/8)[1/3 + (1/q − 1)] q³ /q³ (with the cut-off) — the angular integral eq:angular integral."""
-    K = 12
-    h = math.log(2) / K
-    io = int(math.ceil(-math.log(1e-5) / h))
-    d = _Disc(-io * h, io + 2 * K + 1, h, True, i_one=io, dmin=-int(14 / h))
-    y, _ = d.rhs(np.zeros(d.N), 0.0, screened=False)
-    q = d.x
-    ex = np.where(q <= 1, 3 * math.pi / 8 * (4 / 3 - q), 3 * math.pi / 8 / 3 / q**3)
-    # 4 decades above the grid bottom (IR truncation ~ (x_lo/q)² below that)
-    sel = (q > 0.1) & (q <= 1.0)
-    assert np.max(np.abs(y[sel] / ex[sel] - 1)) < 3e-7
-    sel = (q > 1.0) & (q < 1.42)  # box corners, beyond the cut-off
-    assert np.max(np.abs(y[sel] / ex[sel] - 1)) < 1e-6
+    """With P = 0 and Γ = k³ the partitioned quadrature must give eq:cont integ eq's closed form:
+    y = (3π/8)(4/3 − q) for q <= 1 and (π/8)/q³ above (x units) — including q at and near the
+    cut-off, where the quadrature splits at the tangencies."""
+    d = _CutDisc(1e-7, 0.1)
+    q = np.concatenate([np.geomspace(0.01, 0.9, 14), 1 - np.geomspace(1e-2, 1e-6, 5), [1.0],
+                        1 + np.geomspace(1e-6, 0.9, 8), [1.37, 1.99, 2.0]])
+    y = d.gamma_direct(q, np.ones(d.nr), np.ones(d.nr))
+    ex = np.where(q <= 1, 3 * math.pi / 8 * (4 / 3 - q), math.pi / 8 / q**3)
+    assert np.max(np.abs(y / ex - 1)) < 3e-10
 
 
-@pytest.mark.parametrize("g,h,tol", [pytest.param(0.0, math.log(2) / 12, 5e-5, marks=pytest.mark.slow),
-                                     pytest.param(0.05, H8, 3e-6, marks=pytest.mark.slow), (0.5, H8, 3e-6),
-                                     pytest.param(3.0, H8, 3e-6, marks=pytest.mark.slow)])
-def test_zero_bubble_is_the_bare_continuum_sce(g, h, tol):
+def _syn_b(x):
+    """A 1/y with the solution's structure: IR power x^{η−1}, one-sided |1 − x|^{2.36} at the cut-off."""
+    return x ** (ETA_SCSA - 1) * (1 + 0.3 * x) + 0.2 * np.abs(1 - x) ** 2.36
+
+
+def _syn_r(m):
+    """An R = 1/(1 + P/m⁴) with P's structure: IR m^{2η−2}, |1 − m|^{2.82} kink, (1 − m²/4)^{7/2} edge."""
+    m = np.asarray(m, float)
+    q = np.where(m < 2, (0.3 * m ** (2 * ETA_SCSA - 2) + 0.4 * np.abs(1 - m) ** 2.82)
+                 * np.clip(1 - m * m / 4, 0, None) ** 3.5, 0.0)
+    return 1 / (1 + q)
+
+
+def _syn_gamma_quad(q):
+    """y(q) for b = _syn_b, R = _syn_r by nested scipy quad (k-polar, breakpoints at every kink)."""
+    def inner(r):
+        def f(t):
+            m2 = (q - r) ** 2 + 4 * q * r * math.sin(t / 2) ** 2
+            return q * r * r * math.sin(t) ** 4 * float(_syn_r(math.sqrt(m2))) / (m2 * m2)
+
+        pts = [math.acos((q * q + r * r - c * c) / (2 * q * r)) for c in (1.0, 2.0)
+               if -1 < (q * q + r * r - c * c) / (2 * q * r) < 1]
+        d = abs(q - r) / q
+        pts += [x for x in (d / 4, d, 4 * d) if 0 < x < math.pi]
+        return float(_syn_b(r)) * quad(f, 0, math.pi, points=sorted(pts) or None, epsabs=0, epsrel=1e-13, limit=400)[0]
+
+    e = [1e-12] + sorted(x for x in {q, abs(q - 1), abs(q - 2), q / 2, 2 * q, q / 8} if 0 < x < 1) + [1.0]
+    return sum(quad(inner, a, b, epsabs=0, epsrel=1e-12, limit=400)[0] for a, b in zip(e[:-1], e[1:]))
+
+
+@pytest.mark.parametrize("q", [0.97, pytest.param(0.3, marks=pytest.mark.slow),
+                               pytest.param(1.4, marks=pytest.mark.slow)])
+def test_quadrature_of_nonanalytic_functions(q):
+    """The Γ quadrature with interpolated b and R that carry the one-sided powers at 1 and 2 and the
+    IR power laws (the reason for the logit grids) against nested scipy quad of the same functions."""
+    d = _CutDisc(1.25e-5, 0.1)
+    b = np.zeros(d.nr)
+    b[:d.ny] = _syn_b(d.x[:d.ny])
+    R = _syn_r(d.x)
+    assert d.gamma_direct([q], b, R)[0] == pytest.approx(_syn_gamma_quad(q), rel=2e-10)
+
+
+def test_bubble_quadrature_bare():
+    """P/p⁴ for Γ = k³ (b = 1) against nested quad, across the lens regimes and up to the edge."""
+    def ref(p):
+        def inner(r):
+            c = (p * p + r * r - 1) / (2 * p * r)
+            if c >= 1:
+                return 0.0
+            tb = math.acos(max(-1.0, c))
+            f = lambda t: math.sin(t) ** 4 / ((p - r) ** 2 + 4 * p * r * math.sin(t / 2) ** 2) ** 1.5
+            d = abs(p - r) / p
+            return r * r * quad(f, 0, tb, points=[x for x in (d, 4 * d) if 0 < x < tb] or None,
+                                epsabs=0, epsrel=1e-13, limit=400)[0]
+        lo = max(0.0, p - 1)
+        e = [lo] + sorted(x for x in {p, 1 - p, p / 2, 1.5 * p} if lo < x < 1) + [1.0]
+        return 0.5 * sum(quad(inner, a, b, epsabs=0, epsrel=1e-12, limit=400)[0] for a, b in zip(e[:-1], e[1:]))
+
+    d = _CutDisc(1e-7, 0.1)
+    ps = np.array([0.05, 0.5, 0.97, 1.0, 1.05, 1.5, 1.99])
+    got = d.bubble_direct(ps, np.ones(d.nr))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ex = np.array([ref(p) for p in ps])
+    assert np.max(np.abs(got / ex - 1)) < 1e-9
+
+
+# ----------------------------------------------------------------------------- solutions
+@pytest.mark.parametrize("g", [pytest.param(0.0, marks=pytest.mark.slow), pytest.param(0.05, marks=pytest.mark.slow),
+                               0.5, pytest.param(3.0, marks=pytest.mark.slow)])
+def test_zero_bubble_is_the_bare_continuum_sce(g):
     """P = 0 must give eq:cont integ eq (solve_continuous: an exact ODE method, 1e-10)."""
-    b = solve_screened_continuous(g, 8, screened=False, h=h)
+    b = solve_screened_continuous(g, 8, screened=False)
     c = solve_continuous(g, 8)
-    n = np.array([1.0, 2.0, 3.5, 5.0, 7.0, 7.9, 8.0])
-    assert np.max(np.abs(b.gamma(n) / c.gamma(n) - 1)) < tol
+    n = np.array([1.0, 2.0, 3.5, 5.0, 7.0, 7.9, 7.9999, 8.0])
+    assert np.max(np.abs(b.gamma(n) / c.gamma(n) - 1)) < 3e-10
 
 
 @pytest.mark.slow
@@ -54,107 +205,32 @@ def test_zero_bubble_no_cutoff():
     assert np.max(np.abs(b.gamma(n) / c.gamma(n) - 1)) < 1e-8
 
 
-class _Splines:
-    """Independent interpolants of the solver's node values (degree-7 B-splines in ln n, split at
-    the cut-off where Γ is only C¹) — so the quadrature check does not reuse the solver's Lagrange
-    interpolation or its quadrature."""
-
-    def __init__(self, sol):
-        from scipy.interpolate import make_interp_spline
-
-        u = np.log(sol.n)
-        ly = np.log(sol.values / sol.n**3)
-        qv = sol.bubble_values / sol.n**4
-        self.nmax, self.g, self.n0 = sol.nmax, sol.g, sol.n[0]
-        self.ly0, self.q0 = ly[0], qv[0]
-        if math.isfinite(sol.nmax):
-            i1 = int(np.argmin(np.abs(sol.n - sol.nmax)))
-            i2 = int(np.argmin(np.abs(sol.n - 2 * sol.nmax)))
-            self.sy = [make_interp_spline(u[: i1 + 1], ly[: i1 + 1], k=7), make_interp_spline(u[i1:], ly[i1:], k=7)]
-            self.sq = make_interp_spline(u[: i2 + 1], qv[: i2 + 1], k=7)
-        else:
-            self.sy = [make_interp_spline(u, ly, k=7)]
-            self.sq = make_interp_spline(u, qv, k=7)
-
-    def G(self, k):
-        if k < self.n0:
-            return k**3 * math.exp(self.ly0)
-        sp = self.sy[0] if (len(self.sy) == 1 or k <= self.nmax) else self.sy[1]
-        return k**3 * math.exp(float(sp(math.log(k))))
-
-    def P(self, m):
-        if math.isfinite(self.nmax) and m >= 2 * self.nmax:
-            return 0.0
-        if m < self.n0:
-            return m**4 * self.q0
-        return m**4 * float(self.sq(math.log(m)))
+@pytest.mark.parametrize("q", [1.0, 5.3, 7.99, 9.7])
+def test_gamma_by_independent_quadrature(sol8, q):
+    """Γ(q) from the solver vs the equation's right side by the independent nested quadrature
+    (off-grid q; 7.99 within 1e-3 of n_max, 9.7 above it)."""
+    assert _Ref(sol8).gamma(q) == pytest.approx(sol8.gamma(q), rel=5e-10)
 
 
-def _gamma_rhs_quad(sol, q, rel=1e-10):
-    """g q⁴ + ½∫_{|k|<=n_max} |q×k|⁴/(Γ(k)[|q−k|⁴+P(|q−k|)]) by nested adaptive quad (k-polar)."""
-    sp = _Splines(sol)
-    G, P, nm = sp.G, sp.P, sol.nmax
-
-    def inner(k):
-        def f(t):
-            m2 = q * q + k * k - 2 * q * k * math.cos(t)
-            m = math.sqrt(max(m2, 1e-300))
-            return (q * k * math.sin(t)) ** 4 / (m2 * m2 + P(m))
-        pts = [min(abs(1 - k / q), 0.5) * 2] if abs(k - q) < 0.5 * q else None
-        v, _ = quad(f, 0, math.pi, points=pts, limit=200, epsabs=0, epsrel=rel)
-        return k * v / G(k)
-
-    top = nm if math.isfinite(nm) else 1e5 * q
-    edges = sorted({0.0, q / 2, q, min(2 * q, top), top}) if q < top else [0.0, top]
-    s = 0.0
-    for a, b in zip(edges[:-1], edges[1:]):
-        if b > a:
-            v, _ = quad(inner, a, b, limit=200, epsabs=0, epsrel=rel)
-            s += v
-    return sol.g * q**4 + s  # ½ · 2 (θ in [0, π])
-
-
-def _bubble_quad(sol, p, rel=1e-10):
-    """¼∫ |k×p|⁴/(Γ(k)Γ(|p−k|)) over |k| <= n_max, |p−k| <= n_max, nested quad (k-polar)."""
-    sp = _Splines(sol)
-    G, nm = sp.G, sol.nmax
-
-    def inner(k):
-        c = (p * p + k * k - nm * nm) / (2 * p * k)
-        if c >= 1:
-            return 0.0
-        tb = math.acos(max(c, -1.0))
-
-        def f(t):
-            m = math.sqrt(max(p * p + k * k - 2 * p * k * math.cos(t), 1e-300))
-            return (p * k * math.sin(t)) ** 4 / G(m)
-        pts = [min(abs(1 - k / p), 0.5) * 2] if abs(k - p) < 0.5 * p and 2 * abs(1 - k / p) < tb else None
-        v, _ = quad(f, 0, tb, points=pts, limit=200, epsabs=0, epsrel=rel)
-        return k * v / G(k)
-
-    edges = sorted({0.0, p / 2, min(p, nm), max(nm - p, 0.0), nm})
-    s = 0.0
-    for a, b in zip(edges[:-1], edges[1:]):
-        if b > a:
-            v, _ = quad(inner, a, b, limit=200, epsabs=0, epsrel=rel)
-            s += v
-    return 0.5 * s  # ¼ · 2
-
-
-@pytest.mark.parametrize("q", [1.0, 5.3])
-def test_residual_by_independent_quadrature(sol8, q):
-    """Γ(q) from the solver vs the equation's right side by scipy quad (off-grid q)."""
-    assert _gamma_rhs_quad(sol8, q) == pytest.approx(sol8.gamma(q), rel=3e-6)
-
-
-@pytest.mark.parametrize("p", [1.3, 6.1])
+@pytest.mark.parametrize("p", [1.3, 8.0, 12.5, 15.9984])
 def test_bubble_by_independent_quadrature(sol8, p):
-    assert _bubble_quad(sol8, p) == pytest.approx(sol8.bubble(p), rel=3e-6)
+    """P(p) vs its equation by nested quadrature: at n_max (where P is only C²) and 1e-4 below 2 n_max."""
+    assert _Ref(sol8).bubble(p) == pytest.approx(sol8.bubble(p), rel=5e-10)
+
+
+def test_bubble_at_the_edge(sol8):
+    """Within d_min of 2 n_max (beyond the last node) P comes from ln(P/ε^{7/2}) extrapolated to
+    the edge: against the quadrature of P's equation at those p, and P(2 n_max) = 0."""
+    c = sol8._cut
+    p = 16 * (1 - np.array([3e-6, 1e-6, 1e-7]) / 2)
+    direct = c["grid"].bubble_direct(p / 8, c["b"]) * p**4
+    assert np.max(np.abs(sol8.bubble(p) / direct - 1)) < 5e-9
+    assert sol8.bubble(16.0) == 0.0 and sol8.bubble_full(20.0) == 0.0
 
 
 def test_no_cutoff_quad_fast():
     s = solve_screened_continuous(1.0, math.inf, n_range=(0.1, 3.0), h=math.log(2) / 6, decades_below=3)
-    assert _gamma_rhs_quad(s, 0.7) == pytest.approx(s.gamma(0.7), rel=1e-7)
+    assert _Ref(s, eps=1e-9, outer_nodes=False).gamma(0.7) == pytest.approx(s.gamma(0.7), rel=1e-7)
 
 
 def test_screening_lowers_gamma(sol8):
@@ -164,17 +240,40 @@ def test_screening_lowers_gamma(sol8):
     assert np.all(r < 1) and np.all(np.diff(r) > 0)  # strongest at small n
 
 
+def test_solution_api(sol8):
+    """Node arrays, continuity at n_max (Γ C¹, P continuous), ranges, local exponent."""
+    assert sol8.n[sol8.i_one] == 8.0 and sol8.residual < 1e-10 and sol8.converged
+    e = 1e-9
+    assert sol8.gamma(8 * (1 + e)) / sol8.gamma(8 * (1 - e)) == pytest.approx(1, abs=1e-7)
+    assert sol8.bubble(8 * (1 + e)) / sol8.bubble(8 * (1 - e)) == pytest.approx(1, abs=1e-7)
+    lo, hi = sol8.local_exponent(8 * (1 - 1e-2)), sol8.local_exponent(8 * (1 + 1e-2))
+    assert abs(hi - lo) < 0.05  # C¹: the slope does not jump
+    assert sol8.gamma_full(sol8.n[0] / 2) == pytest.approx(sol8.values[0] / 8, rel=1e-12)  # Γ ∝ n³ below
+    with pytest.raises(ValueError):
+        sol8.gamma(8 * math.sqrt(2) * 1.01)
+
+
 @pytest.mark.slow
-def test_grid_refinement_and_quad_tight():
-    """Default h = ln2/12 against ln2/16, and the fine solution against nested quad."""
-    a = solve_screened_continuous(0.05, 8, h=math.log(2) / 12)
-    b = solve_screened_continuous(0.05, 8, h=math.log(2) / 16)
-    n = np.array([1.0, 2.0, 4.0, 8.0, 11.0])
-    assert np.max(np.abs(a.gamma(n) / b.gamma(n) - 1)) < 3e-7
-    for q in (1.0, 5.3, 11.0):
-        assert _gamma_rhs_quad(b, q) == pytest.approx(b.gamma(q), rel=1e-7)
-    # P near 2 n_max converges slowest (P is non-smooth at p = n_max and 2 n_max)
-    assert _bubble_quad(b, 12.5) == pytest.approx(b.bubble(12.5), rel=1e-6)
+@pytest.mark.parametrize("g", [0.0, 0.5, 3.0])
+def test_all_couplings_by_independent_quadrature(g):
+    """γ = g n_max from 0 to 24: Γ and P against the nested quadrature, near n_max and 2 n_max too."""
+    s = solve_screened_continuous(g, 8)
+    r = _Ref(s)
+    for q in (1.3, 4.1, 7.99, 8.0, 11.0):
+        assert r.gamma(q) == pytest.approx(s.gamma(q), rel=5e-10)
+    for p in (1.3, 7.99, 8.01, 14.0, 15.9984):
+        assert r.bubble(p) == pytest.approx(s.bubble(p), rel=5e-10)
+
+
+@pytest.mark.slow
+def test_grid_refinement():
+    """Default h = 0.1 against h = 0.07 over [1, n_max] (Γ, also above n_max) and (1, 2 n_max) (P)."""
+    a = solve_screened_continuous(0.05, 8)
+    b = solve_screened_continuous(0.05, 8, h=0.07)
+    n = np.concatenate([np.geomspace(1.0, 11.3, 40), 8 * (1 - np.geomspace(1e-2, 1e-6, 5))])
+    assert np.max(np.abs(a.gamma(n) / b.gamma(n) - 1)) < 4e-10
+    p = np.concatenate([np.geomspace(1.0, 15.9, 40), 16 * (1 - np.geomspace(1e-2, 1e-4, 3))])
+    assert np.max(np.abs(a.bubble(p) / b.bubble(p) - 1)) < 4e-10
 
 
 @pytest.mark.slow
@@ -182,8 +281,9 @@ def test_no_cutoff_quad_and_ir_exponent():
     """n_max = ∞: residual by quad, and the IR exponent against the exact root of the
     scale-invariant SCSA equations, η = 4/(1+√15) (d_c = 1, D = 2)."""
     s = solve_screened_continuous(1.0, math.inf, n_range=(1e-6, 10.0), h=math.log(2) / 6)
+    r = _Ref(s, eps=1e-9, outer_nodes=False)
     for q in (1e-3, 0.7, 5.0):
-        assert _gamma_rhs_quad(s, q) == pytest.approx(s.gamma(q), rel=1e-7)
+        assert r.gamma(q) == pytest.approx(s.gamma(q), rel=1e-7)
     assert 4 - s.local_exponent(1e-6) == pytest.approx(ETA_SCSA, rel=1e-6)
     # g-scaling Γ(n) = g⁻³ G̃(g n): a second g is the same curve
     s2 = solve_screened_continuous(0.25, math.inf, n_range=(4e-6, 40.0), h=math.log(2) / 6)
@@ -196,11 +296,11 @@ def test_bad_input():
     with pytest.raises(ValueError):
         solve_screened_continuous(-1.0, 8)
     with pytest.raises(ValueError):
-        solve_screened_continuous(0.1, 8, h=0.1)
+        solve_screened_continuous(0.1, 8, h=0.5)
     with pytest.raises(ValueError):
         solve_screened_continuous(0.1, 8, n_range=(1.0, 100.0))
     with pytest.raises(ConvergenceError):
-        solve_screened_continuous(0.1, 8, maxiter=1, tol=1e-16, h=math.log(2) / 4)
+        solve_screened_continuous(0.1, 8, maxiter=1, tol=1e-16, h=0.25)
 
 
 @pytest.mark.slow
