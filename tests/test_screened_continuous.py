@@ -10,6 +10,7 @@ from scipy.integrate import quad
 from sce.continuous import solve_continuous
 from sce.errors import ConvergenceError
 from sce.screened_continuous import ETA_SCSA, _CutDisc, solve_screened_continuous
+from benchmarks.scsa_continuum_accuracy import _graded
 
 
 @pytest.fixture(scope="module")
@@ -39,13 +40,7 @@ class _Ref:
         else:
             self.np_ = self.ng = np.asarray(sol.n)
 
-    @staticmethod
-    def _grade(d, top):
-        out, v = [], max(d, 1e-9) / 16
-        while d < 4.0 and v < top:
-            out.append(v)
-            v *= 3
-        return out
+    _grade = staticmethod(_graded)  # the benchmark's grading of the panels toward θ = 0
 
     def _rule(self, a, c, extra, top, nodes):
         """Panels on [0, top] for m(θ)² = a − 2c cos θ (node crossings, extra points)."""
