@@ -24,7 +24,7 @@ Measured (2026-12-13, 2 shared cores; `python benchmarks/dt_bias.py --nmax 20 --
     0.01  0.2    3.815e-06  0.89    +0.54    821
 
 (with C = 0.1 at every g, the earlier rule: chi2/K = 2.22 at g = 0.1 and 6.01 at g = 0.01, shells
->= 10 biased +0.14% and +0.8%.) The shell differences are within their errors at every g; the
+>= 10 biased +0.14% and +0.8%.) The shell differences are consistent with their errors at every g (chi2/K <= 1.26); the
 signed mean at g = 0.1, 0.02 and 0.01 (3.1, 2.1 and 2.4 of its sigma) says a residual O(dt) bias of about half
 a standard error of these runs remains there: runs much longer than these should extrapolate
 (simulate(..., richardson=True) or validation.verdict).
