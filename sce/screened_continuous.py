@@ -81,10 +81,14 @@ ETA_SCSA = 4.0 / (1.0 + math.sqrt(15.0))
 
 
 # ----------------------------------------------------------------------------- helpers
-def _lagrange(t, p):
-    """Offsets (int) and p-point Lagrange coefficients for interpolation at grid position t (units of h)."""
+def _lagrange(t, p, base_range=None):
+    """Offsets (int) and p-point Lagrange coefficients for interpolation at grid position t (units of h).
+
+    base_range = (lo, hi): clip the stencil start to [lo, hi] (one-sided stencils at the grid ends)."""
     t = np.asarray(t, float)
     base = np.floor(t).astype(np.int64) - (p // 2 - 1)
+    if base_range is not None:
+        base = np.clip(base, *base_range)
     xi = t - base
     c = np.ones(t.shape + (p,))
     for s in range(p):
@@ -761,14 +765,7 @@ class ScreenedContinuousSolution:
         u = np.log(self.n)
         t = (np.log(n) - u[0]) / (u[1] - u[0])
         p = self.order
-        o, c = _lagrange(t, p)
-        o = np.clip(o, 0, len(u) - p)
-        xi = t - o
-        c = np.ones(t.shape + (p,))
-        for s in range(p):
-            for r in range(p):
-                if r != s:
-                    c[..., s] *= (xi - r) / (s - r)
+        o, c = _lagrange(t, p, (0, len(u) - p))
         return np.sum(c * arr_log[o[..., None] + np.arange(p)], axis=-1)
 
     @staticmethod
