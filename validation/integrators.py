@@ -133,9 +133,8 @@ class ETD:
             s2 = np.where(lam > 0, -np.expm1(-2 * x) / (2 * lam), self.dt)
         self.phi1 = phi
         self.sigma = np.sqrt(s2)
-        self.shift = lam - model.rate  # R = N + (Lambda - g|n|^4) xi
-        # e^{-x} xi + phi1 (N + shift xi) = A xi + phi1 N: one factor for the xi terms
-        self.A = self.E1 + self.phi1 * self.shift
+        # R = N + (Lambda - g|n|^4) xi, so e^{-x} xi + phi1 R = A xi + phi1 N: one factor for the xi terms
+        self.A = self.E1 + self.phi1 * (lam - model.rate)
 
     @staticmethod
     def dt_constant(g, nmax, operator="sce"):

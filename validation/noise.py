@@ -31,22 +31,12 @@ def unit_noise(rng: np.random.Generator, lattice: Lattice, block: int) -> np.nda
 
     E|w_n|^2 = 1 for every n (n = 0 included, real), Hermitian on the n_y = 0 column.
     """
-    shape = (block, 2) + lattice.shape
-    z = rng.standard_normal(shape)
-    w = np.empty((block,) + lattice.shape, np.complex128)
-    w.real = z[:, 0]
-    w.imag = z[:, 1]
-    w *= _SQRT_HALF
-    w[:, 0, 0] = z[:, 0, 0, 0]  # the zero mode is real with unit variance
-    lattice.symmetrize(w)
-    return w
+    return unit_noise_batch([rng], lattice, block)[:, 0]
 
 
 def unit_noise_batch(rngs, lattice: Lattice, block: int) -> np.ndarray:
-    """Noise for a batch of realizations: shape (block, B, 2n+1, n+1), one draw per generator.
-
-    Element for element the numbers of `unit_noise` for each generator (same draws, same
-    arithmetic), assembled in place rather than stacked."""
+    """Noise for a batch of realizations: shape (block, B, 2n+1, n+1), one draw per generator
+    (the numbers of `unit_noise` for each generator: realization b's stream does not depend on B)."""
     w = np.empty((block, len(rngs)) + lattice.shape, np.complex128)
     w0 = np.empty((block, len(rngs)))
     for b, r in enumerate(rngs):  # one draw per realization: its stream does not depend on B

@@ -12,8 +12,9 @@ Both ``.shell`` values are the harmonic mean of Γ_n over the shell, which is wh
 simulation's shell-averaged structure factor measures.
 
 Time-step bias (NOTES.md): ETD1 with the nonlinear term explicit has an O(dt) bias of Γ_stat.
-Each g is run at ``levels`` time steps dt_j = h·2^j (j = 0..levels−1; h = `richardson_step`
-unless given), each with independent seeds, and the two finest are combined by
+Each g is run at ``levels`` time steps dt_j = h·2^j (j = 0..levels−1; h = `validation.coarse_dt`,
+the default rule without its small-γ reduction, unless given), each with independent seeds, and
+the two finest are combined by
 Richardson extrapolation
 
     Γ_0 = 2Γ(h) − Γ(2h),   σ_0 = √(4σ_h² + σ_2h²)          (independent runs),
@@ -66,7 +67,7 @@ __all__ = ["REAL_TIME", "verdict_from_dict", "richardson", "compare", "theory", 
 
 # The settings of the real verdict (issue 8 item 3) and of the smoke run.  Real: R = 16
 # realizations (two batches of 8, so two workers are busy) per dt level, 3 levels h, 2h, 4h with h
-# = richardson_step (the simulator's default rule at γ >= 10), of T = 24 (g = 0.05) and 56
+# = validation.coarse_dt (the simulator's default rule at γ >= 10), of T = 24 (g = 0.05) and 56
 # (g = 0.5) time units each, i.e. 384 and 896 per level.  g = 0.5 gets more: its h is 4x larger (cheaper) and the two theories differ
 # by only 0.16-5% there, against 10-40% at g = 0.05.  ~15 min on 2 shared cores.  Other g: T = 32.
 REAL_TIME = {0.05: 24.0, 0.5: 56.0}
@@ -76,15 +77,6 @@ QUICK_SETTINGS = dict(nmax=3, time=0.5, realizations=4, levels=2, seed=1)
 
 
 # ---------------------------------------------------------------------------------------------
-def richardson_step(g, nmax):
-    """The finest step h of the extrapolation: `validation.coarse_dt` (the simulator's default
-    rule without its small-γ reduction): the extrapolation removes the O(dt) bias that the
-    reduction exists for, at less cost."""
-    from . import coarse_dt
-
-    return coarse_dt(g, nmax)
-
-
 def richardson(gamma_coarse, err_coarse, gamma_fine, err_fine):
     """O(dt) Richardson extrapolation from independent runs at dt (coarse) and dt/2 (fine).
 
@@ -288,9 +280,10 @@ def run_verdict(g_values=(0.05, 0.5), nmax=8, *, time=None, realizations=16, dt=
 
     time : measured duration per realization and per dt level (after the simulator's burn-in
     2/(1+g)); one number, or one per g; None: REAL_TIME per g.
-    dt : the finest step h (default: `richardson_step` for each g).
+    dt : the finest step h (default: `validation.coarse_dt` for each g; the extrapolation removes
+        the O(dt) bias that the default rule's small-γ reduction exists for, at less cost).
     """
-    from . import build_spec, simulate
+    from . import coarse_dt, simulate
     from .lattice import Lattice
 
     g_values = [float(g) for g in (g_values if np.ndim(g_values) else [g_values])]
@@ -316,7 +309,7 @@ def run_verdict(g_values=(0.05, 0.5), nmax=8, *, time=None, realizations=16, dt=
     t0 = _time.perf_counter()
     out = []
     for ig, g in enumerate(g_values):
-        h = richardson_step(g, nmax) if dt is None else float(dt)
+        h = coarse_dt(g, nmax) if dt is None else float(dt)
         th = theory(g, nmax)
         res, runs = [], []
         for j in range(levels):
