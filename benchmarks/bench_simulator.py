@@ -33,10 +33,7 @@ import scipy.fft as sfft
 sys.path.insert(0, ".")
 from validation import build_spec  # noqa: E402
 from validation.ensemble import init_chunk, run_segment, NOISE_BLOCK, _setup  # noqa: E402
-from validation.lattice import Lattice  # noqa: E402
-from validation.model import FvKModel  # noqa: E402
 from validation.noise import unit_noise_batch, gaussian_field  # noqa: E402
-from validation.integrators import ETD  # noqa: E402
 
 
 def numpy_step_factory(g, nmax, dt, B, rng):

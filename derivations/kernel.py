@@ -12,7 +12,7 @@ from itertools import permutations
 import sympy as sp
 
 from . import claim, require
-from ._gauss import cross, norm2, rep, square_lattice
+from ._gauss import cross, norm2, square_lattice
 
 x, y = sp.symbols("x y", real=True)
 Lbox, E, h, kappa, alpha = sp.symbols("L E h kappa alpha", positive=True)

@@ -38,7 +38,6 @@ def ratio_one(a, b):
 
 @claim("eq:moment eq nondim")
 def moment_eq_nondim():
-    g = sp.Symbol("g", positive=True)
     c_t = (2 * sp.pi) ** 4 * kappa / (alpha * L**4)  # that = c_t t
     c_xi = sp.sqrt((2 * sp.pi) ** 4 * kappa / (2 * kB * T * L**2))  # xi^ = c_xi xi~
     # the diffusion coefficient from the noise: alpha dxi/dt = eta, <eta eta> = (2 alpha kB T/L^2) delta,

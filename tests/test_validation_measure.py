@@ -1,7 +1,6 @@
 """Online measurements: the multiple-tau correlator against a brute-force one, the fits, and
 the exact equilibrium identity -dC/dt(0+) = Gamma_stat in a nonlinear run."""
 import numpy as np
-import pytest
 
 from validation import simulate
 from validation.measure import MultiTau, fit_gamma, initial_rate, levels_for

@@ -1,5 +1,4 @@
 """The simulator's FvK term against independent computations (eq:V, eq:langevin equ nondim)."""
-import itertools
 
 import numpy as np
 import pytest

@@ -349,7 +349,7 @@ def fig_static(results, path):
 def fig_correlation(gr, path, ns=(1, 2, 3, 4, 5)):
     plt = _plt()
     fig, ax = plt.subplots(1, 2, figsize=(10, 4.2))
-    L, d = gr.lang, gr.num
+    L = gr.lang
     t = np.asarray(L.lags, float)
     n2all = np.asarray(L.classes, float)
     cols = _colors(len(ns))
@@ -663,7 +663,7 @@ def report_text(results, names, missing_names, runs_table, args, wall, outdir):
       "C from the single exponential e^(−Γ_stat t) that the SCE predicts, at t = 2/Γ_stat.")
     A("")
     rows = []
-    allq, allqe, alld, allde = [], [], [], []
+    allq, allqe, alld = [], [], []
     for gr in results:
         d = gr.num
         j1 = int(np.argmin(d["n2"]))
@@ -928,7 +928,6 @@ def _accuracy_words(results, names):
                 cnt, lst = favour(gr.num, kind, (a, b))
                 if cnt is None:
                     continue
-                wa = [i for i, w in lst if w == a]
                 wb = [i for i, w in lst if w == b]
                 lab = (lambda i: int(gr.num["k"][i])) if kind == "s" else (lambda i: int(gr.num["n2"][i]))
                 ra, rb = gr.num[f"r{kind}_{a}"], gr.num[f"r{kind}_{b}"]
