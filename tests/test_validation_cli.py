@@ -1,4 +1,4 @@
-"""The CLI python -m validation.simulate: bad input -> exit 2 with one line, --json keys, --out."""
+"""The CLI python -m validation simulate: bad input -> exit 2 with one line, --json keys, --out."""
 import json
 import subprocess
 import sys
@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-CMD = [sys.executable, "-m", "validation.simulate"]
+CMD = [sys.executable, "-m", "validation", "simulate"]
 BASE = ["--g", "0.4", "--nmax", "3", "--steps", "256", "--realizations", "2", "--seed", "4"]
 
 
@@ -48,8 +48,8 @@ def test_out_file_and_same_numbers_as_api(tmp_path):
     from validation import simulate
     assert str(z["version"]) == sce.__version__ and int(z["seed"]) == 4
     r = simulate(0.4, 3, steps=256, realizations=2, seed=4)
-    assert np.array_equal(z["shell_gamma_static"], r.shell_gamma_static)
-    assert z["mode_C"].shape == r.mode_C.shape and z["class_C"].shape == r.class_C.shape
+    assert np.array_equal(z["shell_gamma_static"], r.shell.gamma_static)
+    assert z["mode_C"].shape == r.mode.C.shape and z["class_C"].shape == r.n2class.C.shape
     assert not (tmp_path / "run.ckpt").exists()  # checkpoint removed after success
 
 

@@ -3,16 +3,20 @@ import numpy as np
 import pytest
 
 from validation import build_spec, simulate
-from validation.ensemble import init_chunk, run_segment, NOISE_BLOCK
-from validation.lattice import Lattice
+from validation.engine.ensemble import init_chunk, run_segment, NOISE_BLOCK
+from validation.engine.lattice import CompactLattice
 
 ARGS = dict(g=0.3, nmax=4, steps=1024, realizations=6, seed=99, batch=2, burn_in=0.05)
 
 
 def _same(a, b):
-    for name in ("class_variance", "class_gamma_static", "shell_gamma_static", "shell_C",
-                 "class_C", "mode_variance", "class_gamma_dynamic", "class_gamma_initial"):
-        x, y = getattr(a, name), getattr(b, name)
+    for x, y, name in ((a.n2class.variance, b.n2class.variance, "class variance"),
+                       (a.n2class.gamma_static, b.n2class.gamma_static, "class gamma_static"),
+                       (a.shell.gamma_static, b.shell.gamma_static, "shell gamma_static"),
+                       (a.shell.C, b.shell.C, "shell C"), (a.n2class.C, b.n2class.C, "class C"),
+                       (a.mode.variance, b.mode.variance, "mode variance"),
+                       (a.n2class.gamma_dynamic, b.n2class.gamma_dynamic, "class gamma_dynamic"),
+                       (a.n2class.gamma_initial, b.n2class.gamma_initial, "class gamma_initial")):
         assert np.array_equal(x, y, equal_nan=True), name
 
 
@@ -38,12 +42,12 @@ def test_realizations_do_not_depend_on_batching():
     """The per-realization seeds make chunks of 2 and of 3 give the same statistics."""
     a = simulate(**ARGS)
     b = simulate(**dict(ARGS, batch=3))
-    assert np.allclose(a.class_variance, b.class_variance, rtol=1e-10)
+    assert np.allclose(a.n2class.variance, b.n2class.variance, rtol=1e-10)
 
 
 def test_hermitian_symmetry_is_kept():
     spec = build_spec(0.3, 5, steps=2048, realizations=2, seed=1)
-    lat = Lattice(5)
+    lat = CompactLattice(5)
     st = init_chunk(spec, 0, 2)
     st = run_segment(spec, st, 2048)
     xi = st["xi"]

@@ -5,28 +5,28 @@ import re
 import numpy as np
 import pytest
 
-from validation import simulate, build_spec
-from validation.integrators import (ETD, Euler, BlowUpError, paper_duration, pow2_below, tau_min)
-from validation.lattice import Lattice
-from validation.model import FvKModel
+from validation import build_spec, coarse_dt, simulate
+from validation.engine.integrators import (ETD, Euler, BlowUpError, paper_duration, pow2_below, tau_min)
+from validation.engine.lattice import CompactLattice, gamma_sce
+from validation.engine.model import FvKModel
 
 G = 1.0
 NMAX = 4
 
 
 def _zscores(res, want):
-    return (res.class_variance - want) / res.class_variance_err
+    return (res.n2class.variance - want) / res.n2class.variance_err
 
 
 def test_etd_linear_variance_is_exact():
     """--linear etd: <|xi_n|^2> = 1/(2 g|n|^4) per class, within 5 s.e. (R = 16, t-tails)."""
     r = simulate(G, NMAX, linear=True, dt=0.01, time=64, realizations=16, seed=11, batch=16)
-    z = _zscores(r, 1.0 / (2 * G * r.classes.astype(float) ** 2))
+    z = _zscores(r, 1.0 / (2 * G * r.n2class.labels.astype(float) ** 2))
     assert np.all(np.abs(z) < 5), z
     assert np.mean(z**2) < 3.0  # chi^2 per class ~ 1
     # and the linear correlation is exactly exponential: Gamma_dyn = g|n|^4 (resolved classes)
-    ok = np.isfinite(r.class_gamma_dynamic)
-    zd = (r.class_gamma_dynamic[ok] - G * r.classes[ok] ** 2.0) / r.class_gamma_dynamic_err[ok]
+    ok = np.isfinite(r.n2class.gamma_dynamic)
+    zd = (r.n2class.gamma_dynamic[ok] - G * r.n2class.labels[ok] ** 2.0) / r.n2class.gamma_dynamic_err[ok]
     assert ok.sum() >= 5 and np.all(np.abs(zd) < 5), zd
 
 
@@ -36,7 +36,7 @@ def test_euler_linear_discrete_variance():
     dt = 1.6 / lam_max  # the corner mode has lambda dt = 1.6: variance 5x the continuum one
     r = simulate(G, NMAX, linear=True, integrator="euler", dt=dt, time=16, realizations=16, seed=12,
                  batch=16)
-    lam = G * r.classes.astype(float) ** 2
+    lam = G * r.n2class.labels.astype(float) ** 2
     z = _zscores(r, 1.0 / (lam * (2 - lam * dt)))
     assert np.all(np.abs(z) < 5), z
     assert np.mean(z**2) < 3.0
@@ -53,7 +53,7 @@ def test_blowup_names_a_safe_dt():
     assert safe * lam_max < 2  # linearly stable
     r = simulate(G, NMAX, linear=True, integrator="euler", dt=safe, steps=4096, realizations=2,
                  burn_in=0)
-    assert np.all(np.isfinite(r.class_variance))
+    assert np.all(np.isfinite(r.n2class.variance))
 
 
 def test_nonfinite_is_detected():
@@ -81,14 +81,14 @@ def test_etd_single_step_is_exact_ou():
 
 def test_paper_rules():
     g, n = 0.5, 20
-    dt = Euler.default_dt(g, n)
+    dt = Euler.default_dt(g, n, gamma_max=None, gamma_nl=None)  # the paper's rule needs no rates
     assert dt < tau_min(g, n) <= 2 * dt and math.log2(dt) == int(math.log2(dt))
     T = paper_duration(g)  # tau_max = 2/3 -> 4 x 1
     assert T == 4.0
     assert paper_duration(1.0) == 4.0  # tau_max = 1/2: the smallest power of 2 above is 1
     assert paper_duration(5.0) == 1.0  # tau_max = 1/6 -> 1/4
     s = build_spec(g, n, integrator="euler")
-    assert s["dt"] == dt and s["steps"] == math.ceil(T / dt)
+    assert s.dt == dt and s.steps == math.ceil(T / dt)
     assert pow2_below(1.0) == 0.5 and pow2_below(1.0, strict=False) == 1.0
 
 
@@ -97,11 +97,9 @@ def test_etd_default_dt_rule(g, n):
     """The stated rule: the largest power of 2 <= C(gamma)/Gamma_nl, with Gamma_nl the largest explicit
     rate of the discrete SCE on this lattice (recomputed here from the lattice solver) and
     C = 0.1 clip((g n / 10)^(1/3), 1/4, 1)."""
-    from validation import coarse_dt, sce_lattice
-
-    gam_nl = np.max(sce_lattice.gamma_compact(g, n) - g * Lattice(n).n4)
+    gam_nl = np.max(gamma_sce(g, n) - g * CompactLattice(n).n4)
     c = 0.1 * min(1.0, max(0.25, (g * n / 10.0) ** (1.0 / 3.0)))
-    dt = build_spec(g, n)["dt"]
+    dt = build_spec(g, n).dt
     assert dt <= c / gam_nl < 2 * dt and math.log2(dt) == int(math.log2(dt))
     hc = coarse_dt(g, n)  # the unreduced rule (Richardson levels, report dynamics)
     assert hc <= 0.1 / gam_nl < 2 * hc and hc >= dt
@@ -123,9 +121,10 @@ def test_richardson_removes_the_euler_bias():
     dt = 1.2 / lam_max
     r = simulate(G, NMAX, linear=True, integrator="euler", dt=dt, time=8, realizations=16,
                  seed=13, batch=16, richardson=True)
-    lam = G * r.classes.astype(float) ** 2
-    z = (r.class_gamma_static - lam) / r.class_gamma_static_err
+    lam = G * r.n2class.labels.astype(float) ** 2
+    z = (r.n2class.gamma_static - lam) / r.n2class.gamma_static_err
     assert np.all(np.abs(z) < 5), z
-    zc = (r.extra["coarse"]["class_gamma_static"] - lam) / r.extra["coarse"]["class_gamma_static_err"]
+    coarse = r.extra["coarse"]["class"]
+    zc = (coarse.gamma_static - lam) / coarse.gamma_static_err
     assert abs(zc[-1]) > 10  # the coarse run alone is biased: the test can fail
     assert r.dt == dt / 2

@@ -3,7 +3,7 @@ the exact equilibrium identity -dC/dt(0+) = Gamma_stat in a nonlinear run."""
 import numpy as np
 
 from validation import simulate
-from validation.measure import MultiTau, fit_gamma, initial_rate, levels_for
+from validation.engine.measure import MultiTau, fit_gamma, initial_rate, levels_for
 
 
 def test_multitau_equals_brute_force(rng):
@@ -47,8 +47,8 @@ def test_initial_decay_rate_equals_static_gamma():
     the nonlinear simulation shows it within 4 s.e. plus the stated O(dt) allowance
     (Gamma dt)/4 relative, per |n|^2 class."""
     r = simulate(0.1, 4, time=4, realizations=16, seed=21, batch=16)
-    gs, es = r.class_gamma_static, r.class_gamma_static_err
-    gi, ei = r.class_gamma_initial, r.class_gamma_initial_err
+    gs, es = r.n2class.gamma_static, r.n2class.gamma_static_err
+    gi, ei = r.n2class.gamma_initial, r.n2class.gamma_initial_err
     tol = 4 * np.hypot(es, ei) + 0.25 * gs * (gs * r.dt)
     assert np.all(np.abs(gi - gs) < tol), (gi - gs) / tol
     # and the test can fail: a wrong identity (no factor 2) is far off
@@ -58,5 +58,5 @@ def test_initial_decay_rate_equals_static_gamma():
 def test_nonlinear_statics_differ_from_linear():
     """g = 0.1 is strongly nonlinear: Gamma_stat of shell 1 is far above g|n|^4 = 0.1."""
     r = simulate(0.1, 4, time=2, realizations=4, seed=3)
-    assert r.shell_gamma_static[0] > 5 * 0.1
-    assert np.all(np.isfinite(r.shell_gamma_static_err))
+    assert r.shell.gamma_static[0] > 5 * 0.1
+    assert np.all(np.isfinite(r.shell.gamma_static_err))

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from validation.lattice import Lattice
-from validation.model import FvKModel
-from validation.noise import gaussian_field, unit_noise
+from validation.engine.lattice import CompactLattice
+from validation.engine.model import FvKModel
+from validation.engine.noise import gaussian_field, unit_noise
 
 
 def _random_field(rng, nmax, scale=1.0):
-    lat = Lattice(nmax)
+    lat = CompactLattice(nmax)
     var = scale / (1.0 + lat.n4)
     return gaussian_field(rng, lat, var)
 
@@ -42,7 +42,7 @@ def _direct_triple_sum(lat, xi):
 
 @pytest.mark.parametrize("nmax", [2, 3])
 def test_fft_term_equals_direct_triple_sum(rng, nmax):
-    lat = Lattice(nmax)
+    lat = CompactLattice(nmax)
     xi = _random_field(rng, nmax)
     xi[0, 0] = 0.7  # a nonzero zero mode must not matter
     model = FvKModel(0.3, nmax, "exact")
@@ -74,7 +74,7 @@ def test_batched_equals_single(rng):
 @pytest.mark.parametrize("nmax", [3, 5])
 def test_force_is_minus_gradient_of_energy(rng, nmax):
     """drift_n = -dE/d conj(xi_n) = -1/2 (d/dRe + i d/dIm) E for the pair n, -n (central differences)."""
-    lat = Lattice(nmax)
+    lat = CompactLattice(nmax)
     model = FvKModel(0.2, nmax, "exact")
     xi = _random_field(rng, nmax)
     force = model.drift(xi)
@@ -107,7 +107,7 @@ def test_zero_mode_decoupled(rng):
 
 
 def test_hermitian_output_and_noise(rng):
-    lat = Lattice(5)
+    lat = CompactLattice(5)
     xi = _random_field(rng, 5)
     assert lat.hermitian_defect(xi) == 0.0
     n = FvKModel(0.1, 5).nonlinear(xi)
@@ -122,7 +122,7 @@ def test_hermitian_output_and_noise(rng):
 
 
 def test_shell_weights():
-    lat = Lattice(6)
+    lat = CompactLattice(6)
     # full-plane counts of round(|n|) = k must match a brute-force count over Z^2
     ks = np.arange(-6, 7)
     nx, ny = np.meshgrid(ks, ks)

@@ -1,4 +1,4 @@
-"""Tests of validation.verdict (issue 8 item 3: the simulation decides between SCE and SCSA).
+"""Tests of validation.verdict (the simulation decides between SCE and SCSA).
 
 Fast tests check the machinery on a tiny run (n_max = 3): the Richardson arithmetic and its error
 propagation (against hand values and a Monte Carlo), the like-for-like theory shells and fits
@@ -14,10 +14,11 @@ import sys
 import numpy as np
 import pytest
 
-from validation import simulate
-from validation.lattice import Lattice
-from validation.verdict import (STATIC_HEADER, compare, markdown, richardson, run_verdict, theory,
-                                theory_dynamic, verdict_from_dict, _extrapolate, main)
+from validation import richardson, simulate
+from validation.bridge import lattice_theories as theory, theory_dynamic
+from validation.engine.lattice import CompactLattice
+from validation.verdict import (STATIC_HEADER, compare, markdown, run_verdict, verdict_from_dict,
+                                _extrapolate, main)
 
 TINY = dict(nmax=3, time=0.4, realizations=4, levels=3, seed=11)
 
@@ -81,7 +82,7 @@ def test_theory_shells_like_for_like(g):
     # shell average applied to the per-mode Gamma: 1/(shell_matrix @ (1/Gamma_n)).
     nmax = 3
     th = theory(g, nmax)
-    lat = Lattice(nmax)
+    lat = CompactLattice(nmax)
     for key in ("sce", "scsa"):
         inv = np.where(np.isfinite(th[f"{key}_mode"]), 1.0 / th[f"{key}_mode"], 0.0).ravel()
         np.testing.assert_allclose(th[key], 1.0 / (lat.shell_matrix @ inv), rtol=1e-12)
@@ -94,7 +95,7 @@ def test_theory_dynamic_fit_exact_for_single_exponentials():
     # between the smallest and largest Gamma of its modes.
     nmax = 3
     th = theory(0.5, nmax)
-    lat = Lattice(nmax)
+    lat = CompactLattice(nmax)
     gm = th["sce_mode"]
     lags = np.r_[np.arange(16), np.arange(8, 16) * 2, np.arange(8, 16) * 4] * 1e-3
     cls = 1.0 / (lat.class_matrix @ np.where(np.isfinite(gm), 1 / gm, 0).ravel())
@@ -118,8 +119,8 @@ def test_tiny_run_is_the_simulator_extrapolated(tiny):
     seed = int(np.random.SeedSequence(TINY["seed"]).spawn(3)[0].generate_state(1, np.uint64)[0])
     assert r.runs[0]["seed"] == seed
     ref = simulate(0.5, 3, dt=r.runs[0]["dt"], time=TINY["time"], realizations=4, seed=seed)
-    np.testing.assert_array_equal(st["gamma"][0], ref.shell_gamma_static)
-    np.testing.assert_array_equal(st["err"][0], ref.shell_gamma_static_err)
+    np.testing.assert_array_equal(st["gamma"][0], ref.shell.gamma_static)
+    np.testing.assert_array_equal(st["err"][0], ref.shell.gamma_static_err)
     assert [x["dt"] for x in r.runs] == [r.runs[0]["dt"] * 2**j for j in range(3)]
     # Richardson and its errors by hand from the stored levels
     np.testing.assert_allclose(st["gamma0"], 2 * st["gamma"][0] - st["gamma"][1], rtol=1e-14)
@@ -157,15 +158,15 @@ def test_markdown_and_json_structure(tiny):
     for key in ("gamma0", "err0", "sce", "scsa", "ratio_sce", "ratio_scsa", "z_sce", "z_scsa", "closer",
                 "significant", "curvature"):
         assert len(s[key]) == 3, key
-    assert len(d["results"][0]["dynamic_class"]["sim"]) == len(Lattice(3).classes)
+    assert len(d["results"][0]["dynamic_class"]["sim"]) == len(CompactLattice(3).classes)
 
 
 def test_cli_bad_input_exit_2():
     for args in (["--g", "x"], ["--quick", "--g", "-1"], ["--quick", "--levels", "1"],
                  ["--quick", "--g", "0.1,0.2", "--time", "1,2,3"]):
-        p = subprocess.run([sys.executable, "-m", "validation.verdict", *args], capture_output=True, text=True)
+        p = subprocess.run([sys.executable, "-m", "validation", "verdict", *args], capture_output=True, text=True)
         assert p.returncode == 2, args
-        assert p.stderr.count("\n") == 1 and p.stderr.startswith("validation.verdict: error:"), p.stderr
+        assert p.stderr.count("\n") == 1 and p.stderr.startswith("python -m validation verdict: error:"), p.stderr
 
 
 def test_cli_quick_json(capsys):
@@ -190,8 +191,7 @@ SH = slice(1, 8)  # shells 2..8 (index k - 1)
 
 
 def assert_verdict(d):
-    """The statements the real data make (run of 2026-12-13, REAL_SETTINGS, seed 20261213; the
-    tables are in the issue-8 closing note).  Each is a claim about Γ_0 = 2Γ(h) − Γ(2h) ± σ_0 (and
+    """The statements the real data make (REAL_SETTINGS, seed 20261213).  Each is a claim about Γ_0 = 2Γ(h) − Γ(2h) ± σ_0 (and
     the 3-point value) that a changed simulator or theory can break."""
     res = {r["g"]: r for r in d["results"]}
     assert set(res) == {0.05, 0.5} and all(r["nmax"] == 8 for r in res.values())

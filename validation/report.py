@@ -979,7 +979,7 @@ def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, se
     """Run (or load) the plan, analyse, draw, write DIR/report.md. Returns the list of GResult."""
     from sce.analysis import regime
 
-    from .report_theory import cached_theories
+    from .bridge import cached_theories
 
     t0 = time.perf_counter()
     os.makedirs(outdir, exist_ok=True)
@@ -988,7 +988,7 @@ def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, se
     if executor is None:
         executor, closer = RR.make_executor(workers, scheduler)
     try:
-        from .ensemble import InlineExecutor
+        from .engine.runner import InlineExecutor
 
         parallel = not isinstance(executor, InlineExecutor)  # threads only help with real workers
         got = RR.execute(runs, os.path.join(outdir, "cache"), executor, parallel=parallel, progress=progress)
@@ -1126,6 +1126,17 @@ def main(argv=None) -> int:
         sys.stderr.write(f"validation.report: error: {e}\n")
         return 2
     return 0
+
+
+def add_arguments(parser):
+    """Thin wrapper for ``python -m validation report``: every argument goes to `main`'s parser."""
+    parser.prefix_chars = "\0"  # so that options (and --help) reach main's parser untouched
+    parser.add_argument("argv", nargs=argparse.REMAINDER, help="the options of python -m validation.report")
+
+
+def run(args) -> int:
+    """Thin wrapper for ``python -m validation report``: `main` on the collected arguments."""
+    return main(args.argv)
 
 
 if __name__ == "__main__":

@@ -2,19 +2,20 @@
 
 Every simulation of the report is a `Run`: ``kind = "langevin"`` (``validation.simulate``: the
 dynamics, and statics with the integrator's O(dt) bias) or ``kind = "hmc"``
-(``validation.report_hmc``: exact equilibrium statics). A run is identified by a key, the hash of
+(``validation.engine.sampler``: exact equilibrium statics). A run is identified by a key, the hash of
 its fully resolved parameters (g, n_max, dt, steps, burn-in, realizations, seed, integrator,
 dealiasing, fit window, ... and the package version); its result is cached in
 ``DIR/cache/<key>.npz`` with ``<key>.json`` beside it. A rerun loads cached results (only the
 figures and text are redrawn); an interrupted run resumes from its checkpoint directory
-``DIR/cache/<key>.ckpt/`` (the simulator's own checkpoints for Langevin runs; per-chain states for
-HMC runs) and ends with the numbers of an uninterrupted run.
+``DIR/cache/<key>.ckpt/`` (the checkpoints of `validation.engine.runner`, which runs both kinds)
+and ends with the numbers of an uninterrupted run.
 
 Runs go through one ``concurrent.futures.Executor``: a ``ProcessPoolExecutor`` by default, or a
 dask.distributed cluster (``Client(address).get_executor()``). Each run is driven by a thread of
 the main process that submits its chunks/chains to the shared executor, so all runs share the
 workers. Results never depend on the executor or the number of workers (per-realization seeds
-from ``SeedSequence(seed).spawn``; fixed chunking).
+from ``SeedSequence(seed).spawn``; fixed chunking). One progress bar on stderr sums the progress
+that every run reports.
 """
 from __future__ import annotations
 
@@ -22,14 +23,19 @@ import hashlib
 import json
 import os
 import shutil
-import sys
 import threading
 import time
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
+
+import sce
+
+from .api import build_spec, simulate
+from .engine import sampler
+from .engine.runner import InlineExecutor, progress_bar
 
 #: bump when the report's cached result format or a run's meaning changes
 CACHE_VERSION = 1
@@ -64,24 +70,24 @@ def hmc_run(g, nmax, *, trajectories, burn_in, realizations, seed, eps=0.2, nlea
     return Run("hmc", float(g), int(nmax), tuple(sorted(p.items())), role)
 
 
-def _version() -> str:
-    import sce
-
-    return sce.__version__
+def _langevin_identity(s) -> dict:
+    """The parameters of a SimulationSpec that define a Langevin run's numbers, under the names
+    the cache keys were made with (fixed: renaming one would orphan every cached run)."""
+    return dict(g=s.g, nmax=s.nmax, dt=s.dt, steps=s.steps, burn_in_steps=s.burn_in_steps,
+                total_steps=s.total_steps, realizations=s.realizations, seed=s.seed,
+                integrator=s.integrator, dealias=s.dealias, linear=s.linear, operator=s.operator,
+                batch=s.batch, sample_every=s.sample_every, levels=s.levels, p=s.p,
+                gamma_max=s.gamma_explicit)
 
 
 def resolved(run: Run) -> dict:
     """The fully resolved parameters that define the run's numbers (hashed into its key)."""
     p = run.p
     if run.kind == "langevin":
-        from validation import build_spec
-
-        spec = build_spec(run.g, run.nmax, dt=p["dt"], time=p["time"],
-                          realizations=p["realizations"], seed=p["seed"],
-                          integrator=p["integrator"], dealias=p["dealias"], batch=p["batch"],
-                          burn_in=p["burn_in"], max_lag=p["max_lag"])
-        spec = dict(spec)
-        spec.pop("fft_workers", None)
+        spec = _langevin_identity(build_spec(
+            run.g, run.nmax, dt=p["dt"], time=p["time"], realizations=p["realizations"], seed=p["seed"],
+            integrator=p["integrator"], dealias=p["dealias"], batch=p["batch"], burn_in=p["burn_in"],
+            max_lag=p["max_lag"]))
         spec["fit_window"] = list(p["fit_window"])
     elif run.kind == "hmc":
         spec = dict(g=run.g, nmax=run.nmax, **p)
@@ -91,7 +97,7 @@ def resolved(run: Run) -> dict:
     # a round-off change in a solver does not orphan the cache
     spec = {k: (float(f"{v:.10g}") if isinstance(v, float) else v) for k, v in spec.items()}
     spec["kind"] = run.kind
-    spec["version"] = _version()
+    spec["version"] = sce.__version__
     spec["cache_version"] = CACHE_VERSION
     return spec
 
@@ -110,76 +116,25 @@ def work_units(run: Run) -> float:
 
 # ------------------------------------------------------------------------------------------
 class ProgressBoard:
-    """One progress bar on stderr for all runs: Langevin progress is read from the simulator's
-    checkpoint files (chunk step x count), HMC progress is reported by its driver thread."""
+    """One progress bar on stderr for all runs, in work units (`work_units`), fed by each run's
+    progress callback (`set`) from its driver thread."""
 
-    def __init__(self, runs, keys, cache_dir, enabled=True):
+    def __init__(self, runs, keys, enabled=True):
         self.total = {k: work_units(r) for r, k in zip(runs, keys)}
-        self.kind = {k: r.kind for r, k in zip(runs, keys)}
-        self.nleap = {k: r.p.get("nleap", 0) for r, k in zip(runs, keys)}
         self.done = {k: 0.0 for k in keys}
-        self.cache_dir = cache_dir
-        self.enabled = enabled
         self.lock = threading.Lock()
-        self.t0 = time.monotonic()
-        self._stop = threading.Event()
-        self._thread = None
-        self._last = ""
+        self.bar = progress_bar(sum(self.total.values()), "report", enabled)
 
     def set(self, key, units):
         with self.lock:
             self.done[key] = min(float(units), self.total[key])
+            self.bar.update(sum(self.done.values()) - self.bar.n)
 
     def finish(self, key):
         self.set(key, self.total[key])
 
-    def _poll(self):
-        for k, kind in self.kind.items():
-            if kind != "langevin" or self.done[k] >= self.total[k]:
-                continue
-            ck = os.path.join(self.cache_dir, k + ".ckpt")
-            if not os.path.isdir(ck):
-                continue
-            s = 0.0
-            for f in os.listdir(ck):
-                if f.startswith("chunk") and f.endswith(".npz") and ".tmp" not in f:
-                    try:
-                        with np.load(os.path.join(ck, f)) as z:
-                            m = json.loads(str(z["meta"]))
-                        s += m["step"] * m["count"]
-                    except Exception:  # noqa: BLE001 -- a file being replaced; next poll
-                        pass
-            with self.lock:
-                self.done[k] = max(self.done[k], min(s, self.total[k]))
-
-    def draw(self, final=False):
-        if not self.enabled:
-            return
-        tot = sum(self.total.values())
-        done = sum(self.done.values())
-        f = done / tot if tot > 0 else 1.0
-        el = time.monotonic() - self.t0
-        eta = el * (1 - f) / f if f > 1e-9 else float("nan")
-        bar = "#" * int(30 * f) + "-" * (30 - int(30 * f))
-        line = f"\rreport [{bar}] {100 * f:5.1f}%  {el:7.1f}s elapsed  eta {eta:7.1f}s"
-        sys.stderr.write(line + ("\n" if final else ""))
-        sys.stderr.flush()
-
-    def _loop(self):
-        while not self._stop.wait(1.0):
-            self._poll()
-            self.draw()
-
-    def start(self):
-        if self.enabled:
-            self._thread = threading.Thread(target=self._loop, daemon=True)
-            self._thread.start()
-
-    def stop(self):
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join()
-        self.draw(final=True)
+    def close(self):
+        self.bar.close()
 
 
 # ------------------------------------------------------------------------------------------
@@ -200,14 +155,13 @@ def load_result(path: str) -> SimpleNamespace:
 
 
 def _drive_langevin(run, key, cache_dir, executor, board):
-    from validation import simulate
-
     p = run.p
     ck = os.path.join(cache_dir, key + ".ckpt")
     res = simulate(run.g, run.nmax, dt=p["dt"], time=p["time"], realizations=p["realizations"],
                    seed=p["seed"], integrator=p["integrator"], dealias=p["dealias"],
                    batch=p["batch"], burn_in=p["burn_in"], max_lag=p["max_lag"],
-                   fit_window=p["fit_window"], executor=executor, checkpoint=ck, progress=False)
+                   fit_window=p["fit_window"], executor=executor, checkpoint=ck,
+                   progress=lambda units: board.set(key, units))
     path = os.path.join(cache_dir, key + ".npz")
     tmp = path + ".tmp.npz"
     res.save(tmp)
@@ -218,63 +172,20 @@ def _drive_langevin(run, key, cache_dir, executor, board):
                 dt=res.dt, steps=res.steps, burn_in_steps=res.burn_in_steps)
 
 
-def _save_chain(path, st):
-    meta = {k: st[k] for k in ("r", "traj", "nsamp", "accepted", "seconds")}
-    meta["rng_state"] = st["rng_state"]
-    _save_npz(path, meta=json.dumps(meta), q=st["q"], var_sum=st["var_sum"])
-
-
-def _load_chain(path):
-    with np.load(path) as z:
-        meta = json.loads(str(z["meta"]))
-        st = dict(meta, q=z["q"], var_sum=z["var_sum"])
-    return st
-
-
-def _drive_hmc(run, key, cache_dir, executor, board, segment=250, stop_after=None):
+def _drive_hmc(run, key, cache_dir, executor, board, segment=sampler.SEGMENT, stop_after=None):
     """Drive the R chains of an HMC run to the end (checkpointing each segment) and save the
     result; ``stop_after`` (testing aid) stops, as if interrupted, after that many segments."""
-    from validation import report_hmc as H
-
     spec = resolved(run)
-    R, ntot = spec["realizations"], spec["trajectories"] + spec["burn_in"]
-    ck = os.path.join(cache_dir, key + ".ckpt")
-    os.makedirs(ck, exist_ok=True)
     per_traj = spec["nleap"] + 1.5
     t0 = time.perf_counter()
-    states = []
-    for r in range(R):
-        pth = os.path.join(ck, f"chain{r:04d}.npz")
-        states.append(_load_chain(pth) if os.path.exists(pth) else executor.submit(H.init_chain, spec, r))
-    states = [s.result() if isinstance(s, Future) else s for s in states]
-
-    def report():
-        board.set(key, sum(s["traj"] for s in states) * per_traj)
-
-    report()
-    pending = {}
-    for r, s in enumerate(states):
-        if s["traj"] < ntot:
-            pending[executor.submit(H.run_chain, spec, s, min(segment, ntot - s["traj"]))] = r
-    nseg = 0
-    while pending:
-        fut = next(iter(pending))
-        r = pending.pop(fut)
-        s = fut.result()
-        states[r] = s
-        _save_chain(os.path.join(ck, f"chain{r:04d}.npz"), s)
-        report()
-        nseg += 1
-        if stop_after is not None and nseg >= stop_after:
-            for f in pending:
-                f.result()  # let running segments finish; their progress is simply redone
-            return None
-        if s["traj"] < ntot:
-            pending[executor.submit(H.run_chain, spec, s, min(segment, ntot - s["traj"]))] = r
-    out = H.summarize_chains(spec, states)
+    out = sampler.run_chains(spec, executor, checkpoint=os.path.join(cache_dir, key + ".ckpt"),
+                             on_progress=lambda sts: board.set(key, sum(s["step"] for s in sts) * per_traj),
+                             segment=segment, stop_after_segments=stop_after)
+    if out is None:
+        return None
     out["elapsed_seconds"] = time.perf_counter() - t0
     _save_npz(os.path.join(cache_dir, key + ".npz"), **out)
-    shutil.rmtree(ck, ignore_errors=True)
+    shutil.rmtree(os.path.join(cache_dir, key + ".ckpt"), ignore_errors=True)
     board.finish(key)
     return dict(wall_seconds=out["wall_seconds"], elapsed_seconds=out["elapsed_seconds"])
 
@@ -291,8 +202,6 @@ def make_executor(workers: int, scheduler: str | None):
     if workers > 1:
         ex = ProcessPoolExecutor(workers)
         return ex, lambda: ex.shutdown(cancel_futures=True)
-    from validation.ensemble import InlineExecutor
-
     return InlineExecutor(), lambda: None
 
 
@@ -304,7 +213,7 @@ def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True
     """
     os.makedirs(cache_dir, exist_ok=True)
     keys = [run_key(r) for r in runs]
-    board = ProgressBoard(runs, keys, cache_dir, enabled=progress)
+    board = ProgressBoard(runs, keys, enabled=progress)
     todo = []
     for r, k in zip(runs, keys):
         if os.path.exists(os.path.join(cache_dir, k + ".npz")) and os.path.exists(
@@ -312,14 +221,13 @@ def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True
             board.finish(k)
         elif k not in [t[1] for t in todo]:
             todo.append((r, k))
-    board.start()
 
     def drive(rk):
         r, k = rk
         fn = _drive_langevin if r.kind == "langevin" else _drive_hmc
         meta = fn(r, k, cache_dir, executor, board)
         meta.update(kind=r.kind, g=r.g, nmax=r.nmax, role=r.role, key=k, params=r.p,
-                    resolved=resolved(r), version=_version(),
+                    resolved=resolved(r), version=sce.__version__,
                     finished_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
         tmp = os.path.join(cache_dir, k + ".json.tmp")
         with open(tmp, "w") as fh:
@@ -336,7 +244,7 @@ def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True
             for t in todo:
                 drive(t)
     finally:
-        board.stop()
+        board.close()
     out = {}
     for k in keys:
         with open(os.path.join(cache_dir, k + ".json")) as fh:

@@ -1,21 +1,22 @@
-r"""The simulation decides (issue 8, item 3): first-order SCE or screened SCSA, shell by shell.
+r"""The simulation decides: first-order SCE or screened SCSA, shell by shell.
 
 Runs the simulator (eq:langevin equ nondim, `validation.simulate`; box lattice, exact
 dealiasing, ETD1 with the SCE linear operator) at n_max = 8 for each g, extrapolates the static
 Γ_stat = 1/(2⟨|ξ|²⟩) per shell (eq:Gamma static; shell k = round|n| = k over the full plane,
-NOTES.md) to dt → 0, and compares it with the two lattice theories on the same modes:
+docs/numerics.md, "Shells and classes") to dt → 0, and compares it with the two lattice theories
+on the same modes (`validation.bridge.lattice_theories`):
 
 * SCE  — eq:disc integ eq, ``sce.lattice.solve_lattice(g, nmax, "box").shell``;
-* SCSA — the RPA-screened equations of issue 8, ``sce.screened_lattice.solve_screened_lattice``.
+* SCSA — the RPA-screened equations, ``sce.screened.solve_screened_lattice``.
 
 Both ``.shell`` values are the harmonic mean of Γ_n over the shell, which is what the
 simulation's shell-averaged structure factor measures.
 
-Time-step bias (NOTES.md): ETD1 with the nonlinear term explicit has an O(dt) bias of Γ_stat.
-Each g is run at ``levels`` time steps dt_j = h·2^j (j = 0..levels−1; h = `validation.coarse_dt`,
-the default rule without its small-γ reduction, unless given), each with independent seeds, and
-the two finest are combined by
-Richardson extrapolation
+Time-step bias (docs/numerics.md, "Time-step bias"): ETD1 with the nonlinear term explicit has
+an O(dt) bias of Γ_stat. Each g is run at ``levels`` time steps dt_j = h·2^j (j = 0..levels−1;
+h = `validation.coarse_dt`, the default rule without its small-γ reduction, unless given), each
+with independent seeds, and the two finest are combined by Richardson extrapolation
+(`validation.richardson`)
 
     Γ_0 = 2Γ(h) − Γ(2h),   σ_0 = √(4σ_h² + σ_2h²)          (independent runs),
 
@@ -45,7 +46,7 @@ the number of workers.
 
 CLI::
 
-    python -m validation.verdict [--g 0.05,0.5] [--nmax 8] [--workers 2] [--quick]
+    python -m validation verdict [--g 0.05,0.5] [--nmax 8] [--workers 2] [--quick]
         [--time T[,T2]] [--realizations R] [--dt H] [--levels 3] [--seed S] [--classes] [--json]
         [--out FILE.json] [--from-json FILE.json]
 
@@ -62,10 +63,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["REAL_TIME", "verdict_from_dict", "richardson", "compare", "theory", "run_verdict", "GVerdict", "Verdict",
-           "REAL_SETTINGS", "QUICK_SETTINGS", "markdown", "main"]
+from sce.cli_util import ArgumentParser, dumps, json_value
 
-# The settings of the real verdict (issue 8 item 3) and of the smoke run.  Real: R = 16
+from .api import coarse_dt, simulate
+from .bridge import lattice_theories, theory_dynamic
+from .engine.lattice import CompactLattice
+from .richardson import richardson
+
+__all__ = ["REAL_TIME", "verdict_from_dict", "compare", "run_verdict", "GVerdict", "Verdict",
+           "REAL_SETTINGS", "QUICK_SETTINGS", "markdown", "add_arguments", "run", "main"]
+
+# The settings of the real verdict and of the smoke run.  Real: R = 16
 # realizations (two batches of 8, so two workers are busy) per dt level, 3 levels h, 2h, 4h with h
 # = validation.coarse_dt (the simulator's default rule at γ >= 10), of T = 24 (g = 0.05) and 56
 # (g = 0.5) time units each, i.e. 384 and 896 per level.  g = 0.5 gets more: its h is 4x larger (cheaper) and the two theories differ
@@ -77,15 +85,6 @@ QUICK_SETTINGS = dict(nmax=3, time=0.5, realizations=4, levels=2, seed=1)
 
 
 # ---------------------------------------------------------------------------------------------
-def richardson(gamma_coarse, err_coarse, gamma_fine, err_fine):
-    """O(dt) Richardson extrapolation from independent runs at dt (coarse) and dt/2 (fine).
-
-    Returns (Γ_0, σ_0) = (2Γ_fine − Γ_coarse, √(4σ_fine² + σ_coarse²)), elementwise.
-    """
-    gc, ec, gf, ef = (np.asarray(x, float) for x in (gamma_coarse, err_coarse, gamma_fine, err_fine))
-    return 2.0 * gf - gc, np.sqrt(4.0 * ef**2 + ec**2)
-
-
 def compare(sim, err, sce, scsa) -> dict:
     """Per-entry comparison of a simulated Γ ± σ with the two (exact) theory values.
 
@@ -104,45 +103,6 @@ def compare(sim, err, sce, scsa) -> dict:
     out["closer"] = np.where(~ok, "", np.where(np.abs(sim - scsa) < np.abs(sim - sce), "SCSA", "SCE"))
     out["significant"] = ok & (np.abs(z_mid) > 2.0)
     return out
-
-
-def _compact(full, nmax):
-    """A solver's full-plane (2n+1)² array [n_x+n, n_y+n] -> the simulator's compact layout."""
-    from .lattice import Lattice
-
-    lat = Lattice(nmax)
-    rows = (lat.kx[:, 0] + nmax).astype(int)
-    out = np.asarray(full, float)[rows][:, nmax:].copy()
-    out[0, 0] = np.nan  # the zero mode
-    return out
-
-
-def theory(g, nmax) -> dict:
-    """The lattice SCE and SCSA on the box: shell harmonic means (k = 1..nmax) and per-mode Γ_n
-    in the simulator's compact layout (``*_mode``)."""
-    from sce.lattice import solve_lattice
-    from sce.screened_lattice import solve_screened_lattice
-
-    a = solve_lattice(g, nmax, "box")
-    b = solve_screened_lattice(g, nmax, "box")
-    for s, name in ((a, "SCE"), (b, "SCSA")):
-        if not s.converged:  # the solvers raise ConvergenceError; this is belt and braces
-            raise RuntimeError(f"{name} lattice solver did not converge: {s.message}")
-    return dict(sce=np.asarray(a.shell, float), scsa=np.asarray(b.shell, float),
-                sce_mode=_compact(a.gamma, nmax), scsa_mode=_compact(b.gamma, nmax),
-                sce_residual=float(a.residual), scsa_residual=float(b.residual))
-
-
-def theory_dynamic(gamma_mode, matrix, lags, gamma_ref, window):
-    """Fitted rate of the theory's C(t) = Σ_n w_n exp(−Γ_n t) (weights = rows of `matrix`, the
-    simulator's shell or class averaging) with the simulator's own fit on the same lags/window."""
-    from .measure import fit_gamma
-
-    gm = np.where(np.isfinite(gamma_mode), gamma_mode, 0.0).ravel()
-    wmask = np.isfinite(gamma_mode).ravel()
-    C = np.exp(-np.asarray(lags, float)[:, None] * gm[None, :]) * wmask[None, :]  # (L, modes)
-    Ck = C @ np.asarray(matrix).T  # (L, K)
-    return fit_gamma(lags, Ck, np.asarray(gamma_ref, float), window)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -172,23 +132,8 @@ class GVerdict:
     theory_residual: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        def conv(v):
-            if isinstance(v, np.ndarray):
-                if v.dtype.kind in "fc":
-                    return [None if not math.isfinite(x) else float(x) for x in v.ravel()] if v.ndim == 1 \
-                        else [conv(r) for r in v]
-                return v.tolist()
-            if isinstance(v, dict):
-                return {k: conv(x) for k, x in v.items()}
-            if isinstance(v, (list, tuple)):
-                return [conv(x) for x in v]
-            if isinstance(v, (np.floating, float)):
-                return None if not math.isfinite(v) else float(v)
-            if isinstance(v, np.integer):
-                return int(v)
-            return v
-
-        return conv(dict(g=self.g, nmax=self.nmax, fit_window=list(self.fit_window), runs=self.runs,
+        """Strict JSON values (sce.cli_util.json_value: NaN -> None, ±inf -> "inf"/"-inf")."""
+        return json_value(dict(g=self.g, nmax=self.nmax, fit_window=list(self.fit_window), runs=self.runs,
                          shells=self.shells, classes=self.classes, class_shell=self.class_shell,
                          static=self.static, dynamic_shell=self.dynamic_shell,
                          dynamic_class=self.dynamic_class, theory_residual=self.theory_residual))
@@ -251,7 +196,8 @@ def _dyn_block(G, E, sce_fit, scsa_fit, dyn_over_stat) -> dict:
 
 
 def _arr(x):
-    return np.array([np.nan if v is None else v for v in np.ravel(x)], float).reshape(np.shape(x))
+    """A JSON list (None = NaN, "inf"/"-inf" strings) as a float array of the same shape."""
+    return np.array([np.nan if v is None else float(v) for v in np.ravel(x)], float).reshape(np.shape(x))
 
 
 def verdict_from_dict(d: dict) -> Verdict:
@@ -283,9 +229,6 @@ def run_verdict(g_values=(0.05, 0.5), nmax=8, *, time=None, realizations=16, dt=
     dt : the finest step h (default: `validation.coarse_dt` for each g; the extrapolation removes
         the O(dt) bias that the default rule's small-γ reduction exists for, at less cost).
     """
-    from . import coarse_dt, simulate
-    from .lattice import Lattice
-
     g_values = [float(g) for g in (g_values if np.ndim(g_values) else [g_values])]
     for g in g_values:
         if not (math.isfinite(g) and g > 0):
@@ -304,13 +247,13 @@ def run_verdict(g_values=(0.05, 0.5), nmax=8, *, time=None, realizations=16, dt=
     if int(seed) != seed or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     levels = int(levels)
-    lat = Lattice(int(nmax))
+    lat = CompactLattice(int(nmax))
     children = np.random.SeedSequence(int(seed)).spawn(len(g_values) * levels)
     t0 = _time.perf_counter()
     out = []
     for ig, g in enumerate(g_values):
         h = coarse_dt(g, nmax) if dt is None else float(dt)
-        th = theory(g, nmax)
+        th = lattice_theories(g, nmax)
         res, runs = [], []
         for j in range(levels):
             run_seed = int(children[ig * levels + j].generate_state(1, np.uint64)[0])
@@ -321,19 +264,19 @@ def run_verdict(g_values=(0.05, 0.5), nmax=8, *, time=None, realizations=16, dt=
             runs.append(dict(dt=r.dt, steps=r.steps, burn_in_steps=r.burn_in_steps,
                              realizations=r.realizations, seed=run_seed, integrator=r.integrator,
                              operator=r.operator, dealias=r.dealias, wall_seconds=r.elapsed_seconds))
-        st = _static_block(np.array([r.shell_gamma_static for r in res]),
-                           np.array([r.shell_gamma_static_err for r in res]), th["sce"], th["scsa"])
+        st = _static_block(np.array([r.shell.gamma_static for r in res]),
+                           np.array([r.shell.gamma_static_err for r in res]), th["sce"], th["scsa"])
         fine = res[0]
         dyn = {}
-        for name, mat in (("shell", lat.shell_matrix), ("class", lat.class_matrix)):
-            ref = getattr(fine, f"{name}_gamma_static")
+        for name, mat, stats in (("shell", lat.shell_matrix, [r.shell for r in res]),
+                                 ("class", lat.class_matrix, [r.n2class for r in res])):
+            ref = stats[0].gamma_static
             dyn[name] = _dyn_block(
-                np.array([getattr(r, f"{name}_gamma_dynamic") for r in res]),
-                np.array([getattr(r, f"{name}_gamma_dynamic_err") for r in res]),
+                np.array([x.gamma_dynamic for x in stats]), np.array([x.gamma_dynamic_err for x in stats]),
                 theory_dynamic(th["sce_mode"], mat, fine.lags, ref, fit_window),
                 theory_dynamic(th["scsa_mode"], mat, fine.lags, ref, fit_window),
                 # quasi-linearity Γ_dyn/Γ_stat, both measured on the finest run
-                getattr(fine, f"{name}_gamma_dynamic") / ref)
+                stats[0].gamma_dynamic / ref)
         out.append(GVerdict(g=g, nmax=int(nmax), fit_window=tuple(float(x) for x in fit_window),
                             runs=runs, shells=lat.shells.copy(), classes=lat.classes.copy(),
                             class_shell=lat.class_shell.copy(), static=st, dynamic_shell=dyn["shell"],
@@ -429,12 +372,6 @@ def markdown(v: Verdict, classes: bool = False) -> str:
 
 
 # ---------------------------------------------------------------------------------------------
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        sys.stderr.write(f"validation.verdict: error: {message}\n")
-        sys.exit(2)
-
-
 def _glist(s):
     try:
         return [float(x) for x in s.split(",") if x.strip()]
@@ -442,9 +379,11 @@ def _glist(s):
         raise argparse.ArgumentTypeError(f"--g must be a comma-separated list of numbers, got {s!r}")
 
 
-def main(argv=None) -> int:
-    p = _Parser(prog="python -m validation.verdict",
-                description="Simulation vs first-order SCE vs screened SCSA per shell (issue 8).")
+DESCRIPTION = "Simulation vs first-order SCE vs screened SCSA per shell."
+
+
+def add_arguments(p: argparse.ArgumentParser):
+    """The verdict's options on parser p (the `validation` CLI's subcommand, or its own)."""
     p.add_argument("--g", type=_glist, default=[0.05, 0.5], help="comma-separated g values")
     p.add_argument("--nmax", type=int, default=None)
     p.add_argument("--workers", type=int, default=2)
@@ -461,7 +400,10 @@ def main(argv=None) -> int:
     p.add_argument("--progress", action="store_true")
     p.add_argument("--from-json", default=None, metavar="FILE",
                    help="re-table a saved run (--out/--json) instead of simulating")
-    a = p.parse_args(argv)
+
+
+def run(a) -> int:
+    """Run the verdict for parsed options `a`; a user's mistake raises ValueError."""
     base = dict(QUICK_SETTINGS if a.quick else REAL_SETTINGS)
     for k in ("nmax", "time", "realizations", "levels", "seed"):
         if getattr(a, k) is not None:
@@ -471,39 +413,44 @@ def main(argv=None) -> int:
             with open(a.from_json) as fh:
                 v = verdict_from_dict(json.load(fh))
         except (OSError, ValueError, KeyError) as e:
-            sys.stderr.write(f"validation.verdict: error: cannot read {a.from_json}: {e}\n")
-            return 2
-        print(json.dumps(v.to_dict()) if a.json else markdown(v, classes=a.classes))
+            raise ValueError(f"cannot read {a.from_json}: {e}") from None
+        print(dumps(v.to_dict()) if a.json else markdown(v, classes=a.classes))
         return 0
-    try:
-        if not a.g:
-            raise ValueError("--g needs at least one value")
-        if int(base["nmax"]) < 1:
-            raise ValueError(f"nmax must be >= 1, got {base['nmax']}")
-        if a.workers < 1:
-            raise ValueError(f"workers must be >= 1, got {a.workers}")
-        if a.dt is not None and not (math.isfinite(a.dt) and a.dt > 0):
-            raise ValueError(f"dt must be > 0, got {a.dt}")
-        t = base["time"]
-        if t is None:  # the real settings: per-g durations
-            t = [REAL_TIME.get(g, REAL_TIME_OTHER) for g in a.g]
-        elif np.ndim(t) and len(t) == 1:
-            t = t[0]
-        v = run_verdict(a.g, base["nmax"], time=t, realizations=base["realizations"],
-                        dt=a.dt, levels=base["levels"], seed=base["seed"], workers=a.workers,
-                        progress=a.progress)
-    except ValueError as e:
-        sys.stderr.write(f"validation.verdict: error: {e}\n")
-        return 2
+    if not a.g:
+        raise ValueError("--g needs at least one value")
+    if int(base["nmax"]) < 1:
+        raise ValueError(f"nmax must be >= 1, got {base['nmax']}")
+    if a.workers < 1:
+        raise ValueError(f"workers must be >= 1, got {a.workers}")
+    if a.dt is not None and not (math.isfinite(a.dt) and a.dt > 0):
+        raise ValueError(f"dt must be > 0, got {a.dt}")
+    t = base["time"]
+    if t is None:  # the real settings: per-g durations
+        t = [REAL_TIME.get(g, REAL_TIME_OTHER) for g in a.g]
+    elif np.ndim(t) and len(t) == 1:
+        t = t[0]
+    v = run_verdict(a.g, base["nmax"], time=t, realizations=base["realizations"],
+                    dt=a.dt, levels=base["levels"], seed=base["seed"], workers=a.workers,
+                    progress=a.progress)
     if a.out:
         with open(a.out, "w") as fh:
-            json.dump(v.to_dict(), fh)
+            fh.write(dumps(v.to_dict()))
     if a.json:
-        json.dump(v.to_dict(), sys.stdout)
-        sys.stdout.write("\n")
+        sys.stdout.write(dumps(v.to_dict()) + "\n")
     else:
         print(markdown(v, classes=a.classes))
     return 0
+
+
+def main(argv=None) -> int:
+    """``python -m validation.verdict`` (the same as ``python -m validation verdict``)."""
+    p = ArgumentParser(prog="python -m validation.verdict", description=DESCRIPTION)
+    add_arguments(p)
+    a = p.parse_args(argv)
+    try:
+        return run(a)
+    except ValueError as e:
+        p.error(str(e))
 
 
 if __name__ == "__main__":

@@ -1,43 +1,39 @@
 """Time steppers for eq:langevin equ nondim, in a registry `INTEGRATORS` ('euler', 'etd').
 
 Both advance a batch xi of shape (B, 2n+1, n+1) by one step given unit noise w of the same
-shape (validation.noise: E|w_n|^2 = 1, Hermitian, w_0 real).
+shape (validation.engine.noise: E|w_n|^2 = 1, Hermitian, w_0 real), and share one interface for
+their rules: ``default_dt(g, nmax, gamma_max, gamma_nl, operator)``, ``explicit_rate(gamma_max,
+gamma_nl)`` (the largest rate the step treats explicitly) and ``safe_dt(explicit_rate)``, with
+gamma_max = max_n Γ_n (the SCE rates, or 4 g nmax^4 for --linear) and gamma_nl = max_n (Γ_SCE,n
+- g|n|^4) the largest nonlinear rate (0 for --linear).
 
 euler -- forward Euler-Maruyama, the paper's forward iteration (sec:simulations):
     xi <- xi + dt (-g|n|^4 xi + N(xi)) + sqrt(dt) w.
     Default dt (paper): the largest power of 2 strictly below tau_min = 4/(nmax^3 (1 + 4 g nmax))
     (eq: tau min). Linear discrete-time stationary variance: 1/(lambda (2 - lambda dt)), lambda = g|n|^4.
-    NOTE: at large g nmax the corner modes |n|^2 = 2 nmax^2 have lambda tau_min -> 4 > 2, so the
-    paper's rule is linearly unstable there (e.g. g = 5, nmax = 20: lambda dt = 3.05); the
-    blow-up check catches it and names a safe dt.
+    At large g nmax the corner modes |n|^2 = 2 nmax^2 have lambda tau_min -> 4 > 2, so the paper's
+    rule is linearly unstable there; the blow-up check catches it and names a safe dt.
 
 etd (default) -- exponential time differencing (ETD1) with a diagonal linear operator
 Lambda_n integrated exactly, including the exact Ornstein-Uhlenbeck noise increment:
     xi <- e^{-Lambda dt} xi + (1 - e^{-Lambda dt})/Lambda * R(xi) + sqrt((1 - e^{-2 Lambda dt})/(2 Lambda)) w,
     R(xi) = N(xi) - (g|n|^4 - Lambda_n) xi  (explicit).
-    operator='bare': Lambda_n = g|n|^4 (NOTES.md ETD1). operator='sce' (default for nonlinear runs):
-    Lambda_n = Gamma_n of the discrete SCE equation on the same lattice (eq:disc integ eq,
-    `validation.sce_lattice`), which absorbs the mean nonlinear stiffness, so that only the
-    fluctuating part of the FvK force is explicit; this cuts the O(dt) bias of ETD1 (see
-    benchmarks/dt_bias.py). Any Lambda gives a consistent scheme (same dt -> 0 limit); the
-    zero mode has Lambda_0 = 0 (a random walk, eq: zeroth mode equ).
-    Default dt rule: the largest power of 2 <= C(gamma) / Gamma_nl, Gamma_nl = max_n (Gamma_SCE,n - g|n|^4)
-    the largest nonlinear (explicit) rate on the lattice, gamma = g nmax (eq:gamma definition), and
+    operator='bare': Lambda_n = g|n|^4. operator='sce' (default for nonlinear runs): Lambda_n =
+    Gamma_n of the discrete SCE equation on the same lattice (eq:disc integ eq,
+    `validation.engine.lattice.gamma_sce`), which absorbs the mean nonlinear stiffness, so that
+    only the fluctuating part of the FvK force is explicit; this cuts the O(dt) bias of ETD1
+    (docs/numerics.md, "Time-step bias"). Any Lambda gives a consistent scheme (same dt -> 0
+    limit); the zero mode has Lambda_0 = 0 (a random walk, eq: zeroth mode equ).
+    Default dt rule: the largest power of 2 <= C(gamma) / Gamma_nl, Gamma_nl the largest nonlinear
+    (explicit) rate on the lattice, gamma = g nmax (eq:gamma definition), and
         C(gamma) = C_ETD * clip((gamma / GAMMA_REF)^(1/3), 1/4, 1),   C_ETD = 0.1, GAMMA_REF = 10
     for operator='sce' (C_ETD_BARE = 0.01 for 'bare'). Why gamma: the explicit part is the
     fluctuation of the FvK force about its SCE mean, and it grows relative to the linear rate as
-    gamma falls (nonlinear/linear rate at the top modes 0.004, 0.07, 1.7 at g = 0.5, 0.1, 0.01,
-    nmax = 20), so the bias per unit dt Gamma_nl does too. Evidence, benchmarks/dt_bias.py (dt vs
-    dt/2, nmax = 20, R = 4, T = 0.5 after 0.25 burn-in, 20 shells; chi2/K of the shell
-    differences over their errors, ~1 without bias): with C = 0.1 at every g, chi2/K = 0.74, 1.03,
-    1.11, 2.22, 6.01 at g = 5, 1, 0.5, 0.1, 0.01 (high shells +0.14 % at g = 0.1, +0.8 % at 0.01,
-    a common sign); with C(gamma) (unchanged for gamma >= 10, 2x smaller dt at g = 0.1, 4x at
-    0.01) the halving shows no bias beyond the statistical error at every g measured (table in
-    benchmarks/dt_bias.py's docstring). Below gamma = 0.16 (the 1/4 floor) the rule is not
-    measured. Long runs at small gamma resolve more: extrapolate (validation.verdict, Richardson).
-    At g = 0.5, nmax = 8 the 'sce' operator gives shell 8 Gamma_stat 2119.7, 2116.5,
-    2118.5 (+-2.5) at dt = 4e-4, 2e-4, 1e-4, where 'bare' gives 2086.4, 2099.3, 2109.8 (the
-    NOTES.md O(dt) bias). For --linear runs the scheme is exact for any dt (rule: 4 g nmax^4).
+    gamma falls, so the bias per unit dt Gamma_nl does too; halving the default dt moves
+    Gamma_stat by less than its statistical error (benchmarks/dt_bias.py measures it). Below
+    gamma = 0.16 (the 1/4 floor) the rule is not measured; long runs at small gamma resolve more:
+    extrapolate (validation.richardson). For --linear runs the scheme is exact for any dt (rule:
+    C_ETD_BARE / (4 g nmax^4)).
     Dynamics need more: a mode's C(t) is resolved only if Gamma_n dt << 1, so Gamma_dynamic
     of the fastest shells is nan (fewer than 3 lags in the fit window) unless dt is reduced.
 """
@@ -53,7 +49,7 @@ from .model import FvKModel
 C_ETD = 0.1       # operator='sce' (default), gamma = g nmax >= GAMMA_REF
 GAMMA_REF = 10.0  # below it C falls like gamma^(1/3) ...
 C_FLOOR = 0.25    # ... down to C_ETD / 4 (gamma <= 0.16; g = 0.01 at nmax = 20 is gamma = 0.2)
-C_ETD_BARE = 0.01  # operator='bare': its O(dt) bias is ~25x larger (NOTES.md numbers)
+C_ETD_BARE = 0.01  # operator='bare': its O(dt) bias is much larger (docs/numerics.md, "Time-step bias")
 
 
 class BlowUpError(RuntimeError):
@@ -90,13 +86,21 @@ def paper_duration(g: float) -> float:
 class Euler:
     name = "euler"
 
-    def __init__(self, model: FvKModel, dt: float):
+    def __init__(self, model: FvKModel, dt: float, operator=None):
+        if operator is not None:
+            raise ValueError("euler integrates no linear operator exactly (operator must be None)")
         self.model, self.dt = model, float(dt)
         self.sqdt = math.sqrt(self.dt)
 
     @staticmethod
-    def default_dt(g, nmax, gamma_max=None):
+    def default_dt(g, nmax, gamma_max, gamma_nl, operator="bare"):
+        """The paper's rule: the largest power of 2 strictly below tau_min (eq: tau min)."""
         return pow2_below(tau_min(g, nmax))
+
+    @staticmethod
+    def explicit_rate(gamma_max, gamma_nl):
+        """Everything is explicit: the largest rate gamma_max."""
+        return gamma_max
 
     def step(self, xi, w):
         f = self.model.drift(xi)
@@ -112,9 +116,9 @@ class Euler:
         with np.errstate(divide="ignore"):
             return 1.0 / (lam * (2.0 - lam * self.dt))
 
-    def safe_dt(self, gamma_max):
-        # linear stability of the corner mode plus the nonlinear rate, with a margin
-        lam = self.model.g * 4.0 * self.model.nmax**4 + gamma_max
+    def safe_dt(self, explicit_rate):
+        # linear stability of the corner mode plus the explicit rate, with a margin
+        lam = self.model.g * 4.0 * self.model.nmax**4 + explicit_rate
         return pow2_below(0.5 / lam)
 
 
@@ -144,10 +148,16 @@ class ETD:
         return C_ETD * min(1.0, max(C_FLOOR, (g * nmax / GAMMA_REF) ** (1.0 / 3.0)))
 
     @staticmethod
-    def default_dt(g, nmax, gamma_max, operator="sce"):
-        """Largest power of 2 <= C / gamma_max, gamma_max = max_n (Gamma_SCE,n - g|n|^4) (the
-        explicit, nonlinear rate; 4 g nmax^4 for --linear, where the step is exact anyway)."""
-        return pow2_below(ETD.dt_constant(g, nmax, operator) / gamma_max, strict=False)
+    def default_dt(g, nmax, gamma_max, gamma_nl, operator="sce"):
+        """Largest power of 2 <= C / Gamma_nl (gamma_max where nothing is explicit: --linear,
+        where the step is exact anyway)."""
+        rate = max(gamma_nl, 1e-300) if gamma_nl > 0 else gamma_max
+        return pow2_below(ETD.dt_constant(g, nmax, operator) / rate, strict=False)
+
+    @staticmethod
+    def explicit_rate(gamma_max, gamma_nl):
+        """Only the nonlinear part is explicit: gamma_nl (kept > 0)."""
+        return max(gamma_nl, 1e-300)
 
     def step(self, xi, w):
         r = self.model.nonlinear(xi)
@@ -163,8 +173,8 @@ class ETD:
         with np.errstate(divide="ignore"):
             return 1.0 / (2.0 * self.model.rate)
 
-    def safe_dt(self, gamma_max):
-        return pow2_below(0.5 * C_ETD / gamma_max, strict=False)
+    def safe_dt(self, explicit_rate):
+        return pow2_below(0.5 * C_ETD / explicit_rate, strict=False)
 
 
 INTEGRATORS = {"euler": Euler, "etd": ETD}

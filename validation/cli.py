@@ -1,30 +1,33 @@
-"""CLI: python -m validation.simulate --g G --nmax N [--time T | --steps K] [--dt DT]
-[--realizations R] [--workers W] [--seed S] [--integrator etd|euler] [--dealias exact|aliased]
-[--linear] [--out FILE] [--json]
+"""The command line: ``python -m validation simulate|verdict|report ...`` (``--help`` on each).
 
-Simulates eq:langevin equ nondim (see `validation`). Without --time/--steps the paper's
-duration rule applies (sec:simulations). --out FILE.npz (or FILE.h5, with h5py) writes parameters, seed, package
-version, per-mode/shell/class statistics and correlation functions; with --out a
-checkpoint directory FILE.ckpt/ is kept while running (removed on success): rerunning the
-same command after an interruption resumes and ends with the same numbers. --json prints
-the summary. A progress bar goes to stderr. Bad input: one line on stderr, exit status 2.
+simulate: eq:langevin equ nondim (see `validation.api`). Without --time/--steps the paper's
+duration rule applies (sec:simulations). --out FILE.npz (or FILE.h5, with h5py) writes parameters,
+seed, package version, per-mode/shell/class statistics and correlation functions; with --out a
+checkpoint directory FILE.ckpt/ is kept while running (removed on success): rerunning the same
+command after an interruption resumes and ends with the same numbers. --json prints the summary.
+A progress bar goes to stderr.
+
+verdict: `validation.verdict`; report: `validation.report`. Bad input: one line on stderr, exit
+status 2 (a diverged integration: exit status 1).
 """
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import sys
 
+from sce.cli_util import ArgumentParser, dumps
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        sys.stderr.write(f"validation.simulate: error: {message}\n")
-        sys.exit(2)
+from . import report, verdict
+from .api import simulate
+from .engine.integrators import BlowUpError
+from .io import HDF5_SUFFIXES, require_h5py
+
+SIMULATE_DESCRIPTION = __doc__.split("\n\n")[1].split(": ", 1)[1] + " Bad input: one line on stderr, exit status 2."
 
 
-def _parser():
-    p = _Parser(prog="python -m validation.simulate", description=__doc__.split("\n\n")[1])
+def add_simulate_arguments(p: argparse.ArgumentParser):
+    """The simulate subcommand's options."""
     p.add_argument("--g", type=float, required=True, help="the coupling g of eq:langevin equ nondim (>= 0)")
     p.add_argument("--nmax", type=int, required=True,
                    help="modes |n_x|,|n_y| <= n_max (a (2n_max+1)^2 lattice; the paper uses 20)")
@@ -50,23 +53,14 @@ def _parser():
                         "checkpoints FILE.ckpt/ while running")
     p.add_argument("--json", action="store_true", help="print a JSON summary (shells and |n|^2 classes)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    return p
 
 
-def main(argv=None) -> int:
-    a = _parser().parse_args(argv)
-    from validation import simulate
-    from validation.integrators import BlowUpError
-
+def run_simulate(a) -> int:
+    """The simulate subcommand; a user's mistake raises ValueError."""
     ckpt = None
     if a.out:
-        from validation import HDF5_SUFFIXES, _h5py
         if a.out.endswith(HDF5_SUFFIXES):
-            try:
-                _h5py()  # before the run, not after it
-            except ValueError as e:
-                sys.stderr.write(f"validation.simulate: error: {e}\n")
-                return 2
+            require_h5py()  # before the run, not after it
         elif not a.out.endswith(".npz"):
             a.out += ".npz"
         ckpt = a.out.rsplit(".", 1)[0] + ".ckpt"
@@ -76,19 +70,15 @@ def main(argv=None) -> int:
                        dealias=a.dealias, linear=a.linear, operator=a.operator,
                        workers=a.workers, checkpoint=ckpt, burn_in=a.burn_in,
                        progress=not a.no_progress, richardson=a.richardson)
-    except ValueError as e:
-        sys.stderr.write(f"validation.simulate: error: {e}\n")
-        return 2
     except BlowUpError as e:
-        sys.stderr.write(f"validation.simulate: {e}\n")
+        sys.stderr.write(f"{a.prog}: {e}\n")
         return 1
     if a.out:
         res.save(a.out)
         shutil.rmtree(ckpt, ignore_errors=True)
     s = res.summary()
     if a.json:
-        json.dump(s, sys.stdout)
-        sys.stdout.write("\n")
+        sys.stdout.write(dumps(s) + "\n")
     else:
         print(f"g={res.g} nmax={res.nmax} dt={res.dt:.4g} steps={res.steps} (+{res.burn_in_steps} burn-in) "
               f"R={res.realizations} {res.integrator}/{res.operator}/{res.dealias} wall={res.wall_seconds:.1f}s")
@@ -100,5 +90,28 @@ def main(argv=None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+#: name -> (help, description, add_arguments, run)
+COMMANDS = {
+    "simulate": ("simulate eq:langevin equ nondim", SIMULATE_DESCRIPTION, add_simulate_arguments, run_simulate),
+    "verdict": ("simulation vs SCE vs SCSA per shell", verdict.DESCRIPTION, verdict.add_arguments, verdict.run),
+    "report": ("the validation report (Section 5 regenerated)", None, report.add_arguments, report.run),
+}
+
+
+def parser() -> ArgumentParser:
+    p = ArgumentParser(prog="python -m validation", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=ArgumentParser, metavar="COMMAND")
+    for name, (hlp, desc, add, fn) in COMMANDS.items():
+        sp = sub.add_parser(name, help=hlp, description=desc)
+        add(sp)
+        sp.set_defaults(run=fn, prog=sp.prog)
+    return p
+
+
+def main(argv=None) -> int:
+    a = parser().parse_args(argv)
+    try:
+        return a.run(a)
+    except ValueError as e:
+        sys.stderr.write(f"{a.prog}: error: {e}\n")
+        return 2

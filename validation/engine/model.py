@@ -8,8 +8,8 @@ the Airy structure of eq:fvk xi and eq:fvk airy, with L(f,h) = f_xx h_yy + f_yy 
 FT[L(f,h)]_m = sum_{a+b=m} |a x b|^2 f_a h_b and nabla^{-4} -> 1/|m|^4 (m != 0; the l1 != n
 restriction of eq:langevin equ nondim is m = n - l1 != 0).
 
-Dealiasing
-----------
+Dealiasing (docs/numerics.md, "Exact dealiasing")
+--------------------------------------------------
 ``exact`` (default): the products are formed on an M x M grid with M >= 4 nmax + 1 (the next
 FFT-friendly size). L(xi,xi) reaches 2 nmax and fits without aliasing; L(xi,phi) reaches
 3 nmax and aliases only onto |n_i| > nmax, which is discarded: N_n equals the Fourier lattice
@@ -23,7 +23,7 @@ forward transform keeps only the n_y columns needed before its n_x pass.
 The zero mode decouples (eq: zeroth mode equ): every factor of L carries two derivatives,
 so xi_0 never enters N, and N_0 = 0 (a x (-a) = 0).
 
-Energy (NOTES.md): the flow is a gradient flow, force_n = -dE/d conj(xi_n) with
+Energy (docs/numerics.md, "Gradient flow and equilibrium"): the flow is a gradient flow, force_n = -dE/d conj(xi_n) with
     E = 1/2 sum_n g|n|^4 |xi_n|^2 + 1/8 sum_{m != 0} |S_m|^2 / |m|^4,   S = FT[L(xi,xi)],
 sums over the full plane, so the stationary density is proportional to exp(-2E).
 """
@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft as sfft
 
-from .lattice import Lattice
+from .lattice import CompactLattice
 
 DEALIAS = ("exact", "aliased")
 
@@ -63,7 +63,7 @@ class FvKModel:
         if not np.isfinite(g) or g < 0:
             raise ValueError(f"g must be finite and >= 0, got {g!r}")
         self.g = float(g)
-        self.lattice = lat = Lattice(int(nmax)) if not isinstance(nmax, Lattice) else nmax
+        self.lattice = lat = CompactLattice(int(nmax)) if not isinstance(nmax, CompactLattice) else nmax
         self.nmax = n = lat.nmax
         self.dealias = dealias
         self.M = M = grid_size(n, dealias)
@@ -171,7 +171,7 @@ class FvKModel:
         return self.nonlinear(xi) - self.rate * xi
 
     def energy(self, xi: np.ndarray) -> np.ndarray:
-        """E of NOTES.md (full-plane sums), per realization (shape xi.shape[:-2])."""
+        """The energy E above (full-plane sums), per realization (shape xi.shape[:-2])."""
         w = self.lattice.weight
         e = 0.5 * self.g * np.sum(w * self.lattice.n4 * np.abs(xi) ** 2, axis=(-2, -1))
         if not self.linear:

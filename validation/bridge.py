@@ -1,26 +1,38 @@
-"""Theory lines for the validation report: the solved SCE (and the screened SCSA) on the
-simulator's own mode lattice, averaged exactly as the simulator averages.
+"""The theories on the simulator's own mode lattice, averaged exactly as the simulator averages.
 
 * SCE, discrete: eq:disc integ eq solved on the box lattice |n_x|, |n_y| <= n_max by
   ``sce.lattice.solve_lattice``; per shell (round|n| = k) and per exact |n|^2 class the
   prediction for a measured Γ_stat = 1/(2 <|ξ|^2>) is the weighted harmonic mean of Γ_n over the
-  same modes with the same full-plane weights (``validation.lattice.Lattice.shell_matrix``).
+  same modes with the same full-plane weights (docs/numerics.md, "Shells and classes").
 * SCE, continuous: eq:cont integ eq, ``sce.continuous.solve_continuous(g, nmax)``.
-* SCSA (issue 8): the RPA-screened lattice equations, ``sce.screened_lattice`` — optional: if the
-  module (or a solve) is not available the report says so and draws the SCE only. Adding another
-  theory is one entry in `THEORIES`.
+* SCSA: the screened lattice equations, ``sce.screened.solve_screened_lattice``; if its solve
+  fails the report says so and draws the SCE only. Adding another theory is one entry in
+  `THEORIES`.
+* Dynamics like for like (`theory_dynamic`): a theory's C_n(t) = exp(−Γ_n t) averaged over the
+  simulator's shells/classes and fitted with the simulator's own routine.
 
-All theory values are deterministic and cheap (< 1 s per g at n_max = 20), so they are recomputed
-on every report run and never cached.
+Every full-plane array of a solver goes to the compact layout through the one map
+``CompactLattice.from_full_plane``.
 """
 from __future__ import annotations
 
-import math
+import hashlib
+import json
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
-from .lattice import Lattice
+import sce
+from sce.continuous import solve_continuous
+from sce.lattice import solve_lattice
+from sce.screened import solve_screened_continuous, solve_screened_lattice
+
+from .engine.lattice import CompactLattice
+from .engine.measure import fit_gamma
+
+__all__ = ["TheoryLines", "harmonic_means", "sce_lines", "scsa_lines", "THEORIES", "all_theories",
+           "continuous_gamma", "continuous_scsa_gamma", "cached_theories", "lattice_theories", "theory_dynamic"]
 
 
 @dataclass(frozen=True)
@@ -30,26 +42,16 @@ class TheoryLines:
     name: str
     g: float
     nmax: int
-    mode_gamma: np.ndarray      # compact rfft layout of validation.lattice; 0 at n = 0
+    mode_gamma: np.ndarray      # compact rfft layout of validation.engine.lattice; 0 at n = 0
     shell_gamma: np.ndarray     # k = 1..nmax, harmonic mean over the shell
-    class_gamma: np.ndarray     # per exact |n|^2 class (Lattice.classes), harmonic mean
+    class_gamma: np.ndarray     # per exact |n|^2 class (CompactLattice.classes), harmonic mean
     residual: float
     note: str = ""
 
 
-def to_compact(full: np.ndarray, nmax: int) -> np.ndarray:
-    """A lattice array indexed [n_x + nmax, n_y + nmax] (sce.lattice) -> compact layout."""
-    lat = Lattice(nmax)
-    rows = (lat.kx[:, 0].astype(int) + nmax)
-    cols = np.arange(nmax + 1) + nmax
-    out = np.array(full[np.ix_(rows, cols)], dtype=float)
-    out[0, 0] = 0.0
-    return out
-
-
 def harmonic_means(mode_gamma: np.ndarray, nmax: int) -> tuple[np.ndarray, np.ndarray]:
     """(shell, class) predictions 1/(weighted mean of 1/Γ_n) -- like the measured 1/(2<|ξ|^2>)."""
-    lat = Lattice(nmax)
+    lat = CompactLattice(nmax)
     inv = np.zeros(lat.shape)
     nz = lat.nonzero
     inv[nz] = 1.0 / mode_gamma[nz]
@@ -57,24 +59,20 @@ def harmonic_means(mode_gamma: np.ndarray, nmax: int) -> tuple[np.ndarray, np.nd
     return 1.0 / (lat.shell_matrix @ v), 1.0 / (lat.class_matrix @ v)
 
 
+def _lines(name, sol, g, nmax) -> TheoryLines:
+    mg = CompactLattice(nmax).from_full_plane(sol.gamma)
+    sh, cl = harmonic_means(mg, nmax)
+    return TheoryLines(name, float(g), int(nmax), mg, sh, cl, float(sol.residual))
+
+
 def sce_lines(g: float, nmax: int) -> TheoryLines:
     """The first-order SCE (eq:disc integ eq) on the simulated box lattice."""
-    from sce.lattice import solve_lattice
-
-    sol = solve_lattice(g, nmax, lattice="box")
-    mg = to_compact(sol.gamma, nmax)
-    sh, cl = harmonic_means(mg, nmax)
-    return TheoryLines("SCE", float(g), int(nmax), mg, sh, cl, float(sol.residual))
+    return _lines("SCE", solve_lattice(g, nmax, lattice="box"), g, nmax)
 
 
 def scsa_lines(g: float, nmax: int) -> TheoryLines:
-    """The screened theory (issue 8) on the same lattice; raises ImportError if not available."""
-    from sce.screened_lattice import solve_screened_lattice  # noqa: PLC0415 -- optional module
-
-    sol = solve_screened_lattice(g, nmax, lattice="box")
-    mg = to_compact(np.asarray(sol.gamma), nmax)
-    sh, cl = harmonic_means(mg, nmax)
-    return TheoryLines("SCSA", float(g), int(nmax), mg, sh, cl, float(sol.residual))
+    """The screened theory on the same lattice."""
+    return _lines("SCSA", solve_screened_lattice(g, nmax, lattice="box"), g, nmax)
 
 
 #: name -> solver of the lattice theories drawn beside the simulation (first = the paper's)
@@ -83,16 +81,12 @@ THEORIES = {"SCE": sce_lines, "SCSA": scsa_lines}
 
 def continuous_gamma(g: float, nmax: int, n: np.ndarray) -> np.ndarray:
     """Γ(n) of the continuous SCE (eq:cont integ eq) at real n in (0, nmax]."""
-    from sce.continuous import solve_continuous
-
     return np.asarray(solve_continuous(g, nmax).gamma(np.asarray(n, float)), float)
 
 
 def continuous_scsa_gamma(g: float, nmax: int, n: np.ndarray):
     """Γ(n) of the continuum SCSA (``sce.screened.solve_screened_continuous``); a failed solve
     raises, and ``all_theories`` reports it in the report instead of drawing a line."""
-    from sce.screened import solve_screened_continuous
-
     n = np.asarray(n, float)
     sol = solve_screened_continuous(float(g), float(nmax), n_range=(float(n.min()), float(n.max())))
     return np.asarray(sol.gamma(n), float)
@@ -104,8 +98,6 @@ def all_theories(g: float, nmax: int) -> tuple[dict, dict]:
     for name, fn in THEORIES.items():
         try:
             out[name] = fn(g, nmax)
-        except ImportError as e:
-            missing[name] = f"not available ({e})"
         except Exception as e:  # noqa: BLE001 -- reported, never silently dropped
             if name == "SCE":
                 raise
@@ -113,16 +105,29 @@ def all_theories(g: float, nmax: int) -> tuple[dict, dict]:
     return out, missing
 
 
-def sce_fit_cubic_quartic(lines: TheoryLines):
-    """eq:static fit applied to the theory's own shell values (relative LS): its C and A."""
-    from sce.analysis import fit_cubic_quartic
+def lattice_theories(g, nmax) -> dict:
+    """The lattice SCE and SCSA on the box: the solvers' shell harmonic means (k = 1..nmax) and
+    per-mode Γ_n in the compact layout (``*_mode``, NaN at n = 0), with the solvers' residuals."""
+    a = solve_lattice(g, nmax, "box")
+    b = solve_screened_lattice(g, nmax, "box")
+    for s, name in ((a, "SCE"), (b, "SCSA")):
+        if not s.converged:  # the solvers raise ConvergenceError; this is belt and braces
+            raise RuntimeError(f"{name} lattice solver did not converge: {s.message}")
+    lat = CompactLattice(nmax)
+    return dict(sce=np.asarray(a.shell, float), scsa=np.asarray(b.shell, float),
+                sce_mode=lat.from_full_plane(a.gamma, np.nan), scsa_mode=lat.from_full_plane(b.gamma, np.nan),
+                sce_residual=float(a.residual), scsa_residual=float(b.residual))
 
-    k = np.arange(1, lines.nmax + 1, dtype=float)
-    return fit_cubic_quartic(k, lines.shell_gamma)
 
-
-def finite(x) -> bool:
-    return x is not None and math.isfinite(float(x))
+def theory_dynamic(gamma_mode, matrix, lags, gamma_ref, window):
+    """Fitted rate of the theory's C(t) = Σ_n w_n exp(−Γ_n t) (weights = rows of `matrix`, the
+    simulator's shell or class averaging) with the simulator's own fit on the same lags/window.
+    Non-finite Γ_n (the zero mode) carry no weight."""
+    gm = np.where(np.isfinite(gamma_mode), gamma_mode, 0.0).ravel()
+    wmask = np.isfinite(gamma_mode).ravel()
+    C = np.exp(-np.asarray(lags, float)[:, None] * gm[None, :]) * wmask[None, :]  # (L, modes)
+    Ck = C @ np.asarray(matrix).T  # (L, K)
+    return fit_gamma(lags, Ck, np.asarray(gamma_ref, float), window)
 
 
 # ------------------------------------------------------------------------------------------
@@ -133,11 +138,6 @@ _SOURCES = ("continuous.py", "lattice.py", "kernel.py", "screened_lattice.py", "
 
 
 def _source_hash() -> str:
-    import hashlib
-    import os
-
-    import sce
-
     h = hashlib.sha256()
     base = os.path.dirname(sce.__file__)
     for f in _SOURCES:
@@ -151,9 +151,6 @@ def _source_hash() -> str:
 def cached_theories(g: float, nmax: int, cache_dir: str, n_cont: np.ndarray):
     """(theories, missing, continuous) with continuous = {"SCE": Γ(n_cont), "SCSA": Γ(n_cont) or None},
     loaded from / saved to cache_dir/theory_<hash>.npz."""
-    import json
-    import os
-
     key = f"theory_{_source_hash()}_{float(g)!r}_{int(nmax)}_{len(n_cont)}"
     path = os.path.join(cache_dir, key + ".npz")
     if os.path.exists(path):

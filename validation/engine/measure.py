@@ -10,7 +10,7 @@ stored mode n (compact layout, zero mode excluded from all averages):
   p/2..p-1 in units of 2^l samples (log-spaced lags, memory O(p log T)). Decimation, not
   block averaging, so no smoothing bias at the coarse levels. Each mode is normalised by its
   own lag-0 value, then averaged with the full-plane weights per exact |n|^2 class and per
-  shell (round|n| = k). A shell mixes different Gamma's (NOTES.md): its C is a sum of
+  shell (round|n| = k). A shell mixes different Gamma's (docs/numerics.md, "Shells and classes"): its C is a sum of
   exponentials, so prefer the class values.
 
 Derived (function `summarize`), errors from the R independent realizations:
@@ -27,15 +27,16 @@ Derived (function `summarize`), errors from the R independent realizations:
 
   The identity it tests (overdamped equilibrium dynamics, any nonlinearity). With
   d xi_n = D_n dt + dW_n, D_n = -dE/d conj(xi_n), E|dW_n|^2 = dt, the stationary density is
-  P ~ exp(-2E) (NOTES.md). Ito: d/dt <conj(xi_n(0)) xi_n(t)> at 0+ = <conj(xi_n) D_n>
+  P ~ exp(-2E) (docs/numerics.md, "Gradient flow and equilibrium"). Ito: d/dt <conj(xi_n(0)) xi_n(t)> at 0+ = <conj(xi_n) D_n>
   = 1/2 <conj(xi_n) d ln P / d conj(xi_n)> = 1/2 int conj(xi_n) dP/d conj(xi_n)
   = -1/2 int P d conj(xi_n)/d conj(xi_n) = -1/2  (by parts in Re, Im of xi_n, with
   d/d conj(xi) = (d/dRe + i d/dIm)/2 so d conj(xi)/d conj(xi) = 1). Dividing by <|xi_n|^2>:
-  -dC_n/dt(0+) = 1/(2 <|xi_n|^2>) = Gamma_stat,n exactly. (For the lead: this belongs in
-  derivations/ as an extra claim; that directory is not this module's.) The simulation
+  -dC_n/dt(0+) = 1/(2 <|xi_n|^2>) = Gamma_stat,n exactly. The simulation
   reproduces it within its statistical and O(dt) error (tests/test_validation_measure.py).
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -176,30 +177,52 @@ def _jackknife(per_real, func):
     return est, np.where(np.isfinite(est), err, np.nan)
 
 
+@dataclass(frozen=True)
+class Statistics:
+    """Per-shell (``labels`` = k) or per-|n|^2-class (``labels`` = |n|^2) results of a run.
+
+    variance = <|xi|^2> averaged over the modes, gamma_static = 1/(2 variance) (eq:Gamma static),
+    gamma_dynamic (fit of ln C over the stated window), gamma_initial (-dC/dt(0+)), C (nlags, K)
+    the normalised correlation at the run's lag times; ``*_err`` are standard errors from the
+    realizations (jackknife for the fitted rates), nan with one realization.
+    """
+
+    labels: np.ndarray
+    variance: np.ndarray
+    variance_err: np.ndarray
+    gamma_static: np.ndarray
+    gamma_static_err: np.ndarray
+    gamma_dynamic: np.ndarray
+    gamma_dynamic_err: np.ndarray
+    gamma_initial: np.ndarray
+    gamma_initial_err: np.ndarray
+    C: np.ndarray
+    C_err: np.ndarray
+
+
+def static_statistics(var_real, matrix):
+    """(variance, variance_err, gamma_static, gamma_static_err) per row of `matrix` (the shell or
+    class averaging) from per-realization mode variances var_real (R, nmodes)."""
+    R = var_real.shape[0]
+    v = var_real @ matrix.T  # (R, K)
+    vm = v.mean(0)
+    se = v.std(0, ddof=1) / np.sqrt(R) if R > 1 else np.full_like(vm, np.nan)
+    return vm, se, 1.0 / (2.0 * vm), se / (2.0 * vm**2)
+
+
 def summarize(lattice, var_real, C_class_real, C_shell_real, lag_t, dts, fit_window=(0.0, 2.0)):
     """Per-shell and per-class statics and dynamics from per-realization arrays.
 
     var_real (R, nmodes) time-averaged |xi_n|^2; C_*_real (R, nlags, K) normalised correlations.
-    Returns a dict of arrays (see validation.SimulationResult).
+    Returns {"shell": Statistics, "class": Statistics}.
     """
     R = var_real.shape[0]
     out = {}
-    for name, mat, Creal in (("shell", lattice.shell_matrix, C_shell_real),
-                             ("class", lattice.class_matrix, C_class_real)):
-        v = var_real @ mat.T  # (R, K)
-        vm = v.mean(0)
-        se = v.std(0, ddof=1) / np.sqrt(R) if R > 1 else np.full_like(vm, np.nan)
-        gs = 1.0 / (2.0 * vm)
-        out[f"{name}_variance"] = vm
-        out[f"{name}_variance_err"] = se
-        out[f"{name}_gamma_static"] = gs
-        out[f"{name}_gamma_static_err"] = se / (2.0 * vm**2)
+    for name, labels, mat, Creal in (("shell", lattice.shells, lattice.shell_matrix, C_shell_real),
+                                     ("class", lattice.classes, lattice.class_matrix, C_class_real)):
+        vm, se, gs, gse = static_statistics(var_real, mat)
         gd, gde = _jackknife(Creal, lambda c: fit_gamma(lag_t, c, gs, fit_window))
-        out[f"{name}_gamma_dynamic"] = gd
-        out[f"{name}_gamma_dynamic_err"] = gde
         gi, gie = _jackknife(Creal, lambda c: initial_rate(dts, c))
-        out[f"{name}_gamma_initial"] = gi
-        out[f"{name}_gamma_initial_err"] = gie
-        out[f"{name}_C"] = Creal.mean(0)
-        out[f"{name}_C_err"] = (Creal.std(0, ddof=1) / np.sqrt(R)) if R > 1 else np.full_like(Creal[0], np.nan)
+        Ce = (Creal.std(0, ddof=1) / np.sqrt(R)) if R > 1 else np.full_like(Creal[0], np.nan)
+        out[name] = Statistics(labels, vm, se, gs, gse, gd, gde, gi, gie, Creal.mean(0), Ce)
     return out

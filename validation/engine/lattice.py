@@ -1,4 +1,5 @@
-"""The simulated mode lattice |n_x|, |n_y| <= nmax in a compact rfft layout.
+"""The simulated mode lattice |n_x|, |n_y| <= nmax in a compact rfft layout, and the discrete SCE
+rates on it.
 
 The state of a realization is a complex array of shape ``(2*nmax+1, nmax+1)``: rows are
 n_x = 0, 1, ..., nmax, -nmax, ..., -1 (FFT order), columns n_y = 0, ..., nmax. This is
@@ -7,20 +8,30 @@ with n_y > 0 stands for itself and its mirror -n (weight 2 in full-plane average
 the n_y = 0 column holds both n and -n (weight 1 each, and they must be conjugate:
 xi_{-n} = conj(xi_n), the field is real; eq:langevin equ nondim).
 
-Shells (NOTES.md): shell k = modes with round(|n|) = k over the full plane, k = 1..nmax
-(corner modes with round(|n|) > nmax belong to no shell). Classes: modes sharing the exact
-integer |n|^2 (they share Gamma up to lattice anisotropy).
+Relation to ``sce.kernel.Lattice(nmax, "box")``: that is the same set of modes on the full
+(2 nmax+1)^2 plane, index [n_x + nmax, n_y + nmax]; `CompactLattice.from_full_plane` is the one
+map from it to this layout (docs/numerics.md, "rfft layout weights").
+
+Shells and classes (docs/numerics.md, "Shells and classes"): shell k = modes with round(|n|) = k
+over the full plane, k = 1..nmax (corner modes with round(|n|) > nmax belong to no shell).
+Classes: modes sharing the exact integer |n|^2 (they share Gamma up to lattice anisotropy).
+
+`gamma_sce` is the discrete SCE Γ_n of eq:disc integ eq on this lattice (solved by
+``sce.lattice.solve_lattice``, box lattice): the ETD linear operator, the initial variance
+1/(2Γ_n) and the HMC masses.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
+from sce.lattice import solve_lattice
+
 
 @dataclass(frozen=True)
-class Lattice:
+class CompactLattice:
     """Wavenumbers, masks, weights, shells and |n|^2 classes of the compact layout."""
 
     nmax: int
@@ -119,6 +130,14 @@ class Lattice:
         w = self.weight.ravel()
         return np.array([w[self.shell_index.ravel() == k].sum() for k in self.shells])
 
+    def from_full_plane(self, full: np.ndarray, zero: float = 0.0) -> np.ndarray:
+        """A full-plane array indexed [n_x + nmax, n_y + nmax] (``sce.kernel.Lattice``) in this
+        layout, float64, with `zero` at n = 0 (the decoupled zero mode has no Γ)."""
+        n = self.nmax
+        out = np.asarray(full, float)[self.kx[:, 0].astype(int) + n][:, n:].copy()
+        out[0, 0] = zero
+        return out
+
     # --- Hermitian symmetry -------------------------------------------------------------
     def hermitian_defect(self, xi: np.ndarray) -> float:
         """max |xi_{-n} - conj(xi_n)| over the n_y = 0 column, and |Im xi_0|."""
@@ -144,3 +163,15 @@ class Lattice:
                 out[(nx, c)] = xi[r, c]
                 out[(-nx, -c)] = np.conj(xi[r, c])
         return out
+
+
+@lru_cache(maxsize=32)
+def _gamma_sce(g: float, nmax: int) -> np.ndarray:
+    gam = CompactLattice(nmax).from_full_plane(solve_lattice(g, nmax, "box").gamma)
+    gam.flags.writeable = False
+    return gam
+
+
+def gamma_sce(g: float, nmax: int) -> np.ndarray:
+    """Γ_n of the discrete SCE (eq:disc integ eq) on the box lattice, compact layout, 0 at n = 0."""
+    return _gamma_sce(float(g), int(nmax)).copy()

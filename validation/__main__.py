@@ -1,0 +1,6 @@
+"""``python -m validation simulate|verdict|report ...`` (validation.cli)."""
+import sys
+
+from .cli import main
+
+sys.exit(main())

@@ -1,0 +1,335 @@
+"""The public API of the simulator: `build_spec` -> `SimulationSpec`, `simulate` -> `SimulationResult`.
+
+Simulates eq:langevin equ nondim (sec:simulations)
+
+    d xi_n/dt = -g|n|^4 xi_n - 1/2 sum V xi xi xi + eta_n,   <eta_n(t) eta_n'(t')> = delta(t-t') delta_{n,-n'}
+
+on the modes |n_x|, |n_y| <= nmax of a periodic sheet (a real field), and measures the static
+Gamma_stat = 1/(2<|xi|^2>) (eq:Gamma static) and the dynamic decay rates (eq:nonlin dyn two pt
+function) per shell (round|n| = k) and per exact |n|^2 class, with error bars.
+
+>>> from validation import simulate
+>>> res = simulate(g=0.5, nmax=8, steps=20000, realizations=4, seed=1)   # doctest: +SKIP
+>>> res.shell.gamma_static, res.shell.gamma_static_err, res.n2class.C    # doctest: +SKIP
+
+Default rules (`build_spec`):
+
+* dt: the integrator's rule (euler: the paper's, largest power of 2 below tau_min of eq: tau min;
+  etd: largest power of 2 <= C(gamma) / Gamma_nl, Gamma_nl = max_n (Gamma_SCE,n - g|n|^4), C = 0.1
+  for gamma = g nmax >= 10, smaller below, see validation.engine.integrators and
+  docs/numerics.md, "Time-step bias").
+* steps or time: the measured duration after burn-in (not both). Default: the paper's rule,
+  T = 4 x the smallest power of 2 above tau_max = 1/(1+g).
+* burn-in: burn_in = 2 tau_max (time) discarded before measuring, starting from a Gaussian field
+  with variance 1/(2 Gamma_SCE,n) (nonlinear) or 1/(2 g|n|^4) (linear, the exact stationary state).
+* operator ('etd' only): 'sce' (default, nonlinear) or 'bare'; the linear operator of the
+  exponential step.
+* batch: realizations stepped as one array (a chunk); default ~8 x 81^2 / M^2 (M the padded grid),
+  and with workers > 1 no more than ceil(R / workers), so that every worker has a chunk.
+
+`simulate` also takes: executor (any concurrent.futures.Executor, e.g. dask's
+``client.get_executor()``; else ``workers`` > 1 starts a ProcessPoolExecutor, workers = 1 runs
+in-process; results do not depend on it; seeds: SeedSequence(seed).spawn(realizations)),
+checkpoint (a directory; a rerun with the same arguments resumes and gives identical numbers),
+fit_window, progress (True: a bar on stderr; or a callable receiving realization-steps done) and
+richardson (run dt and dt/2 and extrapolate the statics with `validation.richardson`; ``dt`` in
+the result is then dt/2).
+
+The result: run data (dt, steps, burn_in_steps, wall_seconds = elapsed wall-clock time of the
+stepping phase of this call (a resumed run counts only its own part); extra['chunk_step_seconds']
+= stepping time summed over chunks/processes), ``shell`` and ``n2class`` (`Statistics` per shell
+k = 1..nmax and per class |n|^2), ``mode`` (per-mode variance and C in the compact layout of
+validation.engine.lattice) at lag times ``lags``. Errors are standard errors from the
+independent realizations (jackknife for fitted rates); with realizations = 1 they are nan.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import sce
+from sce.cli_util import json_value
+
+from .engine.ensemble import run_ensemble
+from .engine.integrators import C_ETD, INTEGRATORS, paper_duration, pow2_below, tau_max
+from .engine.lattice import CompactLattice, gamma_sce
+from .engine.measure import Statistics, levels_for, summarize
+from .engine.model import DEALIAS, grid_size
+from .io import save
+from .richardson import richardson as extrapolate
+
+__all__ = ["simulate", "SimulationSpec", "SimulationResult", "ModeStatistics", "Statistics",
+           "build_spec", "coarse_dt", "BATCH_POINTS"]
+
+#: default batch: realizations per chunk ~ BATCH_POINTS / M^2 (8 at nmax = 20, 2 at 40, 1 at 80),
+#: where benchmarks/bench_simulator.py finds the per-realization cost lowest.
+BATCH_POINTS = 8 * 81 * 81
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """A fully resolved run: every default rule applied (made by `build_spec`).
+
+    gamma_max = max_n Γ_n (the discrete SCE rates, or 4 g nmax^4 for the linear model);
+    gamma_nl = max_n (Γ_SCE,n - g|n|^4), the largest nonlinear rate (0 for the linear model);
+    levels, p: the multiple-tau correlator (validation.engine.measure).
+    """
+
+    g: float
+    nmax: int
+    dt: float
+    steps: int
+    burn_in_steps: int
+    realizations: int
+    seed: int
+    integrator: str
+    dealias: str
+    linear: bool
+    operator: str
+    fft_workers: int
+    batch: int
+    sample_every: int
+    levels: int
+    p: int
+    gamma_max: float
+    gamma_nl: float
+
+    @property
+    def total_steps(self) -> int:
+        return self.burn_in_steps + self.steps
+
+    @property
+    def gamma_explicit(self) -> float:
+        """The largest rate the integrator treats explicitly (what bounds a stable dt)."""
+        return INTEGRATORS[self.integrator].explicit_rate(self.gamma_max, self.gamma_nl)
+
+
+@dataclass(frozen=True)
+class ModeStatistics:
+    """Per mode, compact layout: <|xi_n|^2> with its standard error, and C_n at the lag times."""
+
+    variance: np.ndarray
+    variance_err: np.ndarray
+    C: np.ndarray
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    g: float
+    nmax: int
+    dt: float
+    steps: int
+    burn_in_steps: int
+    realizations: int
+    seed: int
+    integrator: str
+    dealias: str
+    linear: bool
+    operator: str
+    sample_every: int
+    fit_window: tuple
+    wall_seconds: float
+    elapsed_seconds: float
+    version: str
+    lags: np.ndarray
+    shell: Statistics
+    n2class: Statistics
+    mode: ModeStatistics
+    converged: bool = True
+    message: str = "ok"
+    residual: float = float("nan")
+    iterations: int = 0
+    extra: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """The --json summary: run data, then per shell and per class the three Γ's with errors
+        (strict JSON values: NaN -> None)."""
+        def rows(key, st):
+            return [{key: int(k), "gamma_static": a, "gamma_static_err": b, "gamma_dynamic": c,
+                     "gamma_dynamic_err": d, "gamma_initial": e, "gamma_initial_err": h}
+                    for k, a, b, c, d, e, h in zip(st.labels, st.gamma_static, st.gamma_static_err,
+                                                   st.gamma_dynamic, st.gamma_dynamic_err,
+                                                   st.gamma_initial, st.gamma_initial_err)]
+        return json_value({
+            "g": self.g, "nmax": self.nmax, "dt": self.dt, "steps": self.steps,
+            "burn_in_steps": self.burn_in_steps, "realizations": self.realizations,
+            "seed": self.seed, "integrator": self.integrator, "dealias": self.dealias,
+            "linear": self.linear, "operator": self.operator, "fit_window": list(self.fit_window),
+            "wall_seconds": self.wall_seconds, "version": self.version,
+            "shells": rows("n", self.shell), "classes": rows("n2", self.n2class)})
+
+    def save(self, path: str):
+        """Write the result to .npz or .h5/.hdf5 (see `validation.io`)."""
+        save(self, path)
+
+
+def _bad(msg):
+    raise ValueError(msg)
+
+
+def _rates(g: float, nmax: int, linear: bool) -> tuple[float, float]:
+    """(gamma_max, gamma_nl) of the lattice (see SimulationSpec)."""
+    if linear:
+        return 4.0 * g * nmax**4, 0.0
+    gam = gamma_sce(g, nmax)
+    return float(gam.max()), float(np.max(gam - g * CompactLattice(nmax).n4))
+
+
+def coarse_dt(g, nmax) -> float:
+    """The largest power of 2 <= C_ETD / Gamma_nl (C_ETD = 0.1): the etd default rule without its
+    reduction at gamma = g nmax < 10. Used where the O(dt) bias is removed or measured otherwise:
+    the Richardson levels of validation.verdict and the report's dynamics runs (whose Gamma_stat
+    the report compares with exact HMC sampling)."""
+    return pow2_below(C_ETD / build_spec(g, nmax).gamma_explicit, strict=False)
+
+
+def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
+               integrator="etd", dealias="exact", linear=False, operator=None,
+               fft_workers=1, batch=None, burn_in=None, sample_every=1, max_lag=None,
+               p=16, workers=1) -> SimulationSpec:
+    """Validate the arguments of `simulate` and resolve the default rules (module docstring)."""
+    if not isinstance(g, (int, float, np.floating, np.integer)) or not math.isfinite(g) or g < 0:
+        _bad(f"g must be a finite number >= 0, got {g!r}")
+    if int(nmax) != nmax or nmax < 1:
+        _bad(f"nmax must be an integer >= 1, got {nmax!r}")
+    nmax = int(nmax)
+    if integrator not in INTEGRATORS:
+        _bad(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
+    if dealias not in DEALIAS:
+        _bad(f"dealias must be one of {list(DEALIAS)}, got {dealias!r}")
+    if int(realizations) != realizations or realizations < 1:
+        _bad(f"realizations must be an integer >= 1, got {realizations!r}")
+    if int(seed) != seed or seed < 0:
+        _bad(f"seed must be an integer >= 0, got {seed!r}")
+    if int(workers) != workers or workers < 1:
+        _bad(f"workers must be an integer >= 1, got {workers!r}")
+    if linear and g == 0:
+        _bad("the linear model needs g > 0 (g = 0 has no stationary state)")
+    if operator is None:
+        operator = "sce" if (integrator == "etd" and not linear) else "bare"
+    if operator not in ("sce", "bare"):
+        _bad(f"operator must be 'sce' or 'bare', got {operator!r}")
+    if integrator == "euler" and operator != "bare":
+        _bad("operator applies to etd only")
+    if steps is not None and time is not None:
+        _bad("give steps or time, not both")
+    if int(sample_every) != sample_every or sample_every < 1:
+        _bad(f"sample_every must be an integer >= 1, got {sample_every!r}")
+    g = float(g)
+    gamma_max, gamma_nl = _rates(g, nmax, linear)
+    if dt is None:
+        dt = INTEGRATORS[integrator].default_dt(g, nmax, gamma_max, gamma_nl, operator)
+    if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
+        _bad(f"dt must be a finite number > 0, got {dt!r}")
+    dt = float(dt)
+    if steps is None:
+        T = paper_duration(g) if time is None else float(time)
+        if not (math.isfinite(T) and T > 0):
+            _bad(f"time must be > 0, got {time!r}")
+        steps = int(math.ceil(T / dt - 1e-9))
+    if int(steps) != steps or steps < 1:
+        _bad(f"steps must be an integer >= 1, got {steps!r}")
+    steps = int(steps)
+    bt = 2.0 * tau_max(g) if burn_in is None else float(burn_in)
+    if not (math.isfinite(bt) and bt >= 0):
+        _bad(f"burn_in must be >= 0, got {burn_in!r}")
+    burn_steps = int(math.ceil(bt / dt - 1e-9))
+    R = int(realizations)
+    if batch is None:  # ~8 x 81^2 grid points per batch: larger working sets fall out of cache
+        batch = max(1, min(R, 8, BATCH_POINTS // grid_size(nmax, dealias) ** 2))
+        if workers > 1:  # enough chunks to keep every worker busy (results do not change)
+            batch = max(1, min(batch, -(-R // int(workers))))
+    if int(batch) != batch or batch < 1:
+        _bad(f"batch must be an integer >= 1, got {batch!r}")
+    nsamples = steps // sample_every
+    ml = min(nsamples // 2, int(math.ceil(4.0 * tau_max(g) / (dt * sample_every)))) if max_lag is None \
+        else int(math.ceil(max_lag / (dt * sample_every)))
+    return SimulationSpec(g=g, nmax=nmax, dt=dt, steps=steps, burn_in_steps=burn_steps, realizations=R,
+                          seed=int(seed), integrator=integrator, dealias=dealias, linear=bool(linear),
+                          operator=operator, fft_workers=int(fft_workers), batch=int(batch),
+                          sample_every=int(sample_every), levels=int(levels_for(max(ml, 3), p)), p=int(p),
+                          gamma_max=gamma_max, gamma_nl=gamma_nl)
+
+
+def _run(spec: SimulationSpec, fit_window, *, executor, workers, checkpoint, progress, segment,
+         stop_after_segments) -> SimulationResult | None:
+    """Run one spec through the engine and reduce the chunks to a SimulationResult."""
+    t0 = _time.perf_counter()
+    finals = run_ensemble(spec, executor=executor, workers=int(workers), checkpoint=checkpoint,
+                          progress=progress, segment=segment, stop_after_segments=stop_after_segments)
+    if finals is None:
+        return None
+    elapsed = _time.perf_counter() - t0
+    lat = CompactLattice(spec.nmax)
+    var = np.concatenate([c["var"] for c in finals])
+    Ccl = np.concatenate([c["C_class"] for c in finals])
+    Csh = np.concatenate([c["C_shell"] for c in finals])
+    dts = spec.dt * spec.sample_every
+    lags = finals[0]["lag_samples"] * dts
+    st = summarize(lat, var, Ccl, Csh, lags, dts, tuple(fit_window))
+    R = var.shape[0]
+    mv = var.mean(0).reshape(lat.shape)
+    mve = (var.std(0, ddof=1) / np.sqrt(R)).reshape(lat.shape) if R > 1 else np.full(lat.shape, np.nan)
+    mode_C = (sum(c["C_mode_sum"] for c in finals) / R).reshape((len(lags),) + lat.shape)
+    return SimulationResult(
+        g=spec.g, nmax=spec.nmax, dt=spec.dt, steps=spec.steps, burn_in_steps=spec.burn_in_steps,
+        realizations=R, seed=spec.seed, integrator=spec.integrator, dealias=spec.dealias,
+        linear=spec.linear, operator=spec.operator, sample_every=spec.sample_every,
+        fit_window=tuple(float(x) for x in fit_window), wall_seconds=elapsed, elapsed_seconds=elapsed,
+        extra=dict(chunk_step_seconds=float(sum(c["step_seconds"] for c in finals))),
+        version=sce.__version__, lags=lags, shell=st["shell"], n2class=st["class"],
+        mode=ModeStatistics(mv, mve, mode_C))
+
+
+def _richardson_statics(coarse: Statistics, fine: Statistics) -> Statistics:
+    """fine with its variances and static Γ's replaced by the extrapolation 2 X(dt/2) - X(dt)."""
+    v, ve = extrapolate(coarse.variance, coarse.variance_err, fine.variance, fine.variance_err)
+    g, ge = extrapolate(coarse.gamma_static, coarse.gamma_static_err, fine.gamma_static, fine.gamma_static_err)
+    return dataclasses.replace(fine, variance=v, variance_err=ve, gamma_static=g, gamma_static_err=ge)
+
+
+def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
+             integrator="etd", dealias="exact", linear=False, operator=None, executor=None,
+             workers=1, fft_workers=1, checkpoint=None, batch=None, burn_in=None,
+             sample_every=1, fit_window=(0.0, 2.0), max_lag=None, progress=False,
+             richardson=False, _segment=None, _stop_after_segments=None) -> SimulationResult | None:
+    """Run an ensemble of eq:langevin equ nondim and measure statics and dynamics (module doc).
+
+    richardson=True: run at dt and dt/2 (same seed, same burn-in and measured time) and return
+    the dt/2 result with its static Γ's and variances replaced by the Richardson extrapolation
+    2 X(dt/2) - X(dt), which removes the O(dt) bias of the ETD1 / Euler statics; errors are
+    sqrt(4 e(dt/2)^2 + e(dt)^2) (conservative: the two runs share the seed, so their errors are
+    positively correlated). Dynamics are those of the dt/2 run. The coarse run's statics are in
+    ``extra['coarse']`` ({"shell": Statistics, "class": Statistics, "dt": dt}). Costs 1.5 x the
+    dt/2 run. _segment, _stop_after_segments: testing aids (validation.engine.runner).
+    """
+    if len(fit_window) != 2 or not (0 <= fit_window[0] < fit_window[1]):
+        raise ValueError(f"fit_window must be (lo, hi) with 0 <= lo < hi, got {fit_window!r}")
+    kw = dict(dt=dt, steps=steps, time=time, realizations=realizations, seed=seed,
+              integrator=integrator, dealias=dealias, linear=linear, operator=operator,
+              fft_workers=fft_workers, batch=batch, burn_in=burn_in, sample_every=sample_every,
+              max_lag=max_lag, workers=workers)
+    run = dict(executor=executor, workers=workers, progress=progress, segment=_segment)
+    if not richardson:
+        return _run(build_spec(g, nmax, **kw), fit_window, checkpoint=checkpoint,
+                    stop_after_segments=_stop_after_segments, **run)
+    base = build_spec(g, nmax, **kw)
+    # both levels measure the same time after the same burn-in time as the coarse one
+    kw.update(dt=base.dt, steps=None, time=base.steps * base.dt, burn_in=base.burn_in_steps * base.dt)
+    coarse = _run(build_spec(g, nmax, **kw), fit_window, checkpoint=checkpoint and checkpoint + "/coarse",
+                  stop_after_segments=None, **run)
+    kw.update(dt=base.dt / 2)
+    fine = _run(build_spec(g, nmax, **kw), fit_window, checkpoint=checkpoint and checkpoint + "/fine",
+                stop_after_segments=None, **run)
+    return dataclasses.replace(
+        fine, shell=_richardson_statics(coarse.shell, fine.shell),
+        n2class=_richardson_statics(coarse.n2class, fine.n2class),
+        wall_seconds=coarse.wall_seconds + fine.wall_seconds,
+        elapsed_seconds=coarse.elapsed_seconds + fine.elapsed_seconds,
+        message="statics Richardson-extrapolated in dt: 2 X(dt/2) - X(dt)",
+        extra=dict(fine.extra, coarse={"shell": coarse.shell, "class": coarse.n2class, "dt": coarse.dt},
+                   richardson=True))

@@ -1,0 +1,214 @@
+"""Ensembles: R realizations batched in chunks, advanced in segments by `validation.engine.runner`.
+
+Determinism: realization r draws all its randomness (initial field, then noise in blocks
+of `NOISE_BLOCK` steps) from its own Generator seeded by SeedSequence(seed).spawn(R)[r];
+realizations are grouped in chunks of fixed size `batch` (a function of R only, never of
+the number of workers), each chunk is stepped as one batched array, and the results are
+concatenated in realization order. So the numbers are bit-identical for any number of
+workers or any Executor (ProcessPoolExecutor by default; dask.distributed's
+``Client.get_executor()`` works too).
+
+Segments (a chunk advanced by `segment` steps) are multiples of NOISE_BLOCK, so a run resumed
+from the runner's checkpoints draws its noise identically and ends with exactly the numbers of
+an uninterrupted run.
+
+`spec` is a `validation.SimulationSpec` (any object with its attributes, hashable).
+"""
+from __future__ import annotations
+
+import threading
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor
+
+import numpy as np
+
+from .integrators import INTEGRATORS, BlowUpError
+from .lattice import CompactLattice, gamma_sce
+from .measure import MultiTau
+from .model import FvKModel, grid_size
+from .noise import gaussian_field, unit_noise_batch
+from .runner import InlineExecutor, progress_bar, run_tasks
+
+NOISE_BLOCK = 64
+BLOWUP_FACTOR = 1e4  # |xi_n|^2 > 1e4 x the expected variance cannot happen by chance
+#: grid points x steps per segment (a few seconds of work)
+SEGMENT_WORK = 1.5e8
+
+
+# --------------------------------------------------------------------------------------
+# the per-process model cache and one segment of one chunk
+_CACHE: dict = {}
+_LOCK = threading.Lock()
+
+
+def _setup(spec):
+    """Lattice, model, stepper and initial variance for spec, cached per (thread, spec):
+    the model holds scratch buffers, so threads never share one."""
+    key = (threading.get_ident(), spec)
+    hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    with _LOCK:
+        while len(_CACHE) >= 8:
+            _CACHE.pop(next(iter(_CACHE)))
+    # built outside the lock
+    lat = CompactLattice(spec.nmax)
+    model = FvKModel(spec.g, lat, spec.dealias, spec.fft_workers, spec.linear)
+    stepper = INTEGRATORS[spec.integrator](model, spec.dt, linear_operator(spec))
+    v0 = np.asarray(spec_initial_variance(spec, lat))
+    hit = (lat, model, stepper, v0)
+    with _LOCK:
+        _CACHE[key] = hit
+    return hit
+
+
+def linear_operator(spec):
+    """The rates the step integrates exactly: the SCE Γ_n (operator 'sce') or None (g|n|^4)."""
+    if spec.operator == "sce" and not spec.linear:
+        return gamma_sce(spec.g, spec.nmax)
+    return None
+
+
+def spec_initial_variance(spec, lat):
+    """Initial variance: 1/(2 g|n|^4) (linear: the exact stationary state) or 1/(2 Gamma_SCE)."""
+    if spec.linear:
+        r = spec.g * lat.n4
+    else:
+        r = gamma_sce(spec.g, spec.nmax)
+    with np.errstate(divide="ignore"):
+        v = np.where(r > 0, 1.0 / (2.0 * np.where(r > 0, r, 1.0)), 0.0)
+    return v
+
+
+def init_chunk(spec, first: int, count: int) -> dict:
+    """Initial state of realizations first..first+count-1."""
+    lat, model, stepper, v0 = _setup(spec)
+    seqs = np.random.SeedSequence(spec.seed).spawn(spec.realizations)[first:first + count]
+    xi, rng_states = [], []
+    for sq in seqs:
+        init_seq, noise_seq = sq.spawn(2)
+        xi.append(gaussian_field(np.random.default_rng(init_seq), lat, v0))
+        rng_states.append(np.random.default_rng(noise_seq).bit_generator.state)
+    xi = np.stack(xi)
+    nm = xi.shape[1] * xi.shape[2]
+    mt = MultiTau(spec.levels, spec.p, (count, nm))
+    return dict(first=first, count=count, step=0, xi=xi, rng_states=rng_states,
+                var_sum=np.zeros((count, nm)), nsamp=0, corr=mt.state(), step_seconds=0.0)
+
+
+def run_segment(spec, state: dict, nsteps: int) -> dict:
+    """Advance one chunk by nsteps (a multiple of NOISE_BLOCK unless it is the last segment)."""
+    lat, model, stepper, v0 = _setup(spec)
+    rngs = []
+    for s in state["rng_states"]:
+        r = np.random.default_rng()
+        r.bit_generator.state = s
+        rngs.append(r)
+    xi = state["xi"].copy()
+    B = xi.shape[0]
+    nm = xi.shape[1] * xi.shape[2]
+    mt = MultiTau(spec.levels, spec.p, (B, nm), {k: v.copy() for k, v in state["corr"].items()})
+    var_sum = state["var_sum"].copy()
+    nsamp = int(state["nsamp"])
+    step = int(state["step"])
+    bound = BLOWUP_FACTOR * np.where(v0 > 0, v0, np.inf)
+    bound[0, 0] = np.inf
+    t0 = time.perf_counter()
+    end = step + nsteps
+    with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, not warned
+        acc = [var_sum, nsamp]
+        _loop(spec, lat, stepper, rngs, xi, mt, acc, step, end, bound)
+    var_sum, nsamp = acc
+    step = end
+    secs = state["step_seconds"] + (time.perf_counter() - t0)
+    return dict(first=state["first"], count=B, step=step, xi=xi,
+                rng_states=[r.bit_generator.state for r in rngs], var_sum=var_sum, nsamp=nsamp,
+                corr=mt.state(), step_seconds=secs)
+
+
+def _loop(spec, lat, stepper, rngs, xi, mt, acc, step, end, bound):
+    B = xi.shape[0]
+    nm = xi.shape[1] * xi.shape[2]
+    burn, every = spec.burn_in_steps, spec.sample_every
+    var_sum = acc[0]
+    while step < end:
+        nb = min(NOISE_BLOCK, end - step)
+        w = unit_noise_batch(rngs, lat, NOISE_BLOCK)  # always a full block: resumable
+        for k in range(nb):
+            stepper.step(xi, w[k])
+            step += 1
+            if step > burn and (step - burn) % every == 0:
+                flat = xi.reshape(B, nm)
+                a2 = flat.real**2 + flat.imag**2
+                a2[:, 0] = 0.0
+                var_sum += a2
+                acc[1] += 1
+                mt.add(flat)
+        bad = (not np.isfinite(xi).all()) or bool(np.any(np.abs(xi) ** 2 > bound))
+        if bad:
+            raise BlowUpError(
+                f"integration blew up at step {step} (t = {step * spec.dt:.4g}) with "
+                f"{spec.integrator} dt = {spec.dt:.4g}; a safe dt is {stepper.safe_dt(spec.gamma_explicit):.4g}")
+
+
+def finalize_chunk(spec, state: dict) -> dict:
+    """Per-realization time averages and normalised class/shell correlations of a chunk."""
+    lat, *_ = _setup(spec)
+    B = state["count"]
+    mt = MultiTau(spec.levels, spec.p, (B, state["var_sum"].shape[1]), state["corr"])
+    cnt = mt.flat(mt.cnt)  # (nlags,)
+    ok = cnt > 0
+    acc = mt.flat(mt.acc)[ok] / cnt[ok][:, None, None]  # (nlags, B, nm)
+    c0 = acc[0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cn = np.where(c0 > 0, acc / np.where(c0 > 0, c0, 1.0), 0.0)  # each mode by its own variance
+    cn = np.moveaxis(cn, 1, 0)  # (B, nlags, nm)
+    var = state["var_sum"] / max(state["nsamp"], 1)
+    return dict(var=var, C_class=cn @ lat.class_matrix.T, C_shell=cn @ lat.shell_matrix.T,
+                C_mode_sum=cn.sum(0), lag_samples=mt.lags()[ok], step=state["step"],
+                step_seconds=state["step_seconds"])
+
+
+def init_task(spec, i: int) -> dict:
+    """Initial state of chunk i (realizations i batch .. i batch + batch - 1)."""
+    first = i * spec.batch
+    return init_chunk(spec, first, min(spec.batch, spec.realizations - first))
+
+
+def default_segment(spec) -> int:
+    """Steps per segment: about SEGMENT_WORK grid points x steps, a multiple of NOISE_BLOCK."""
+    M = grid_size(spec.nmax, spec.dealias)
+    return max(1, int(SEGMENT_WORK / (spec.batch * M * M) // NOISE_BLOCK)) * NOISE_BLOCK
+
+
+def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
+                 checkpoint: str | None = None, progress=False,
+                 segment: int | None = None, stop_after_segments: int | None = None) -> list | None:
+    """Run all chunks to spec.total_steps; returns the finalized chunks in order.
+
+    progress: True for a bar on stderr, or a callable receiving the realization-steps done.
+    stop_after_segments (testing aid): see `run_tasks`; returns None.
+    """
+    R, batch, total = spec.realizations, spec.batch, spec.total_steps
+    if segment is None:
+        segment = default_segment(spec)
+    elif segment % NOISE_BLOCK:
+        raise ValueError(f"segment must be a multiple of {NOISE_BLOCK}")
+    firsts = list(range(0, R, batch))
+    own = executor is None and workers > 1
+    ex = executor or (ProcessPoolExecutor(workers) if workers > 1 else InlineExecutor())
+    bar = None if callable(progress) else progress_bar(total * R, "simulate", bool(progress))
+    report = progress if callable(progress) else (lambda done: bar.update(done - bar.n))
+    try:
+        states = run_tasks(spec, init_task, run_segment, len(firsts), total, segment, executor=ex, checkpoint=checkpoint,
+                           on_progress=lambda sts: report(sum(s["step"] * s["count"] for s in sts)),
+                           stop_after_segments=stop_after_segments)
+        if states is None:
+            return None
+        finals = list(ex.map(finalize_chunk, [spec] * len(states), states))
+    finally:
+        if bar is not None:
+            bar.close()
+        if own:
+            ex.shutdown(cancel_futures=True)
+    return finals
