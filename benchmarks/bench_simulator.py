@@ -1,4 +1,4 @@
-"""Speed of the simulator step (issue 5, item 8): microseconds per realization-step.
+"""Speed of the simulator step: microseconds per realization-step.
 
 Columns, all timed in the same run, interleaved, medians of `--repeats`:
   floor      the bare transforms one step needs: 4 rfft2 + 4 irfft2 of the full M x M grid
@@ -10,7 +10,7 @@ Columns, all timed in the same run, interleaved, medians of `--repeats`:
   step+meas  run_segment: step plus the online measurements (variances, multiple-tau correlator);
   numpy      a straightforward numpy version of the same step: numpy.fft rfft2/irfft2 on full
              grids, derivatives on the full padded spectrum, real-space white noise and a 9th
-             transform for it (NOTES.md recipe), new temporaries everywhere.
+             transform for it (docs/numerics.md, "Noise"), new temporaries everywhere.
   (2p)       the same on both cores the way the simulator uses them (`--workers 2`: one process
              per core, each stepping its own batch of B realizations; throughput = total
              realization-steps / wall time of the slower process). scipy.fft's own threads
@@ -32,8 +32,8 @@ import scipy.fft as sfft
 
 sys.path.insert(0, ".")
 from validation import build_spec  # noqa: E402
-from validation.ensemble import init_chunk, run_segment, NOISE_BLOCK, _setup  # noqa: E402
-from validation.noise import unit_noise_batch, gaussian_field  # noqa: E402
+from validation.engine.ensemble import init_chunk, run_segment, NOISE_BLOCK, _setup  # noqa: E402
+from validation.engine.noise import unit_noise_batch, gaussian_field  # noqa: E402
 
 
 def numpy_step_factory(g, nmax, dt, B, rng):
@@ -164,7 +164,7 @@ def bench(nmax, B, repeats, g=0.5, parallel=True):
     def meas():
         run_segment(spec, state, NOISE_BLOCK)
 
-    npstep, _ = numpy_step_factory(g, nmax, spec["dt"], B, np.random.default_rng(1))
+    npstep, _ = numpy_step_factory(g, nmax, spec.dt, B, np.random.default_rng(1))
 
     n_inner = max(1, int(2e6 / (B * M * M)))
     for _ in range(repeats):
@@ -182,7 +182,7 @@ def bench(nmax, B, repeats, g=0.5, parallel=True):
             res["floor_2p"].append(timeit_parallel(lambda: fl_fn, n_inner) / (2 * B))
             res["step_2p"].append(timeit_parallel(lambda: step_block(1), 1) / (2 * B * nsteps))
             res["numpy_2p"].append(timeit_parallel(
-                lambda: numpy_step_factory(g, nmax, spec["dt"], B, np.random.default_rng(1))[0],
+                lambda: numpy_step_factory(g, nmax, spec.dt, B, np.random.default_rng(1))[0],
                 max(1, n_inner // 2)) / (2 * B))
     med = {k: (statistics.median(v) * 1e6 if v else float("nan")) for k, v in res.items()}
     return M, med
@@ -201,7 +201,7 @@ def main(argv=None):
           f"{'step(w2)':>9} {'step+meas':>10} {'numpy':>9} {'floor(2p)':>10} {'step(2p)':>9} {'numpy(2p)':>10} "
           f"{'w1/floor':>9} {'2p/floor2p':>10} {'numpy/w1':>9} {'numpy/2p':>9}")
     for n in a.nmax:
-        B = a.batch or build_spec(0.5, n, realizations=8)["batch"]
+        B = a.batch or build_spec(0.5, n, realizations=8).batch
         M, m = bench(n, B, a.repeats, parallel=not a.no_parallel)
         fl = min(m["floor1"], m["floor2"], m["floorv"])
         print(f"{n:5d} {M:4d} {B:2d} {m['floor1']:10.1f} {m['floor2']:10.1f} {m['floorv']:9.1f} {m['floor_pr']:9.1f} "

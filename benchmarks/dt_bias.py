@@ -1,4 +1,4 @@
-"""dt-halving study of the etd default dt rule (issue 5, item 3).
+"""dt-halving study of the etd default dt rule (docs/numerics.md, "Time-step bias").
 
 For each g, runs the simulator at dt0 (the default rule) and dt0/2 with the same seed and
 compares Gamma_stat per shell: bias estimate b = Gamma(dt0) - Gamma(dt0/2) (the O(dt) error
@@ -11,23 +11,9 @@ over the K shells (~1 without bias; errors from few realizations have heavier ta
 signed mean of b/err (a systematic O(dt) bias shows as a common sign; without bias it is
 ~N(0, 1/sqrt(K)), +-0.22 for K = 20).
 
-Measured (2026-12-13, 2 shared cores; `python benchmarks/dt_bias.py --nmax 20 --g G --realizations 4
---time 0.5 --burn-in 0.25`), the default rule of validation.integrators, C(gamma) = 0.1 clip((gamma/10)^(1/3), 1/4, 1):
-
-    g     gamma  dt0        chi2/K  mean z   wall s
-    5     100    9.766e-04  0.74    -0.27      3.9
-    1     20     2.441e-04  1.03    +0.02     12.6
-    0.5   10     1.221e-04  1.11    +0.16     24.0
-    0.1   2      1.526e-05  1.26    +0.70    214.5
-    0.05  1      7.629e-06  1.06    +0.32    371.6
-    0.02  0.4    3.815e-06  0.82    +0.46    726.8
-    0.01  0.2    3.815e-06  0.89    +0.54    821
-
-(with C = 0.1 at every g, the earlier rule: chi2/K = 2.22 at g = 0.1 and 6.01 at g = 0.01, shells
->= 10 biased +0.14% and +0.8%.) The shell differences are consistent with their errors at every g (chi2/K <= 1.26); the
-signed mean at g = 0.1, 0.02 and 0.01 (3.1, 2.1 and 2.4 of its sigma) says a residual O(dt) bias of about half
-a standard error of these runs remains there: runs much longer than these should extrapolate
-(simulate(..., richardson=True) or validation.verdict).
+A residual O(dt) bias shows as chi2/K well above 1 or a signed mean many of its sigma from 0;
+runs much longer than these resolve more and should extrapolate (simulate(..., richardson=True)
+or python -m validation verdict).
 """
 import argparse
 import sys
@@ -36,7 +22,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, ".")
-from validation import simulate, build_spec  # noqa: E402
+from validation import build_spec, simulate  # noqa: E402
 
 
 def main(argv=None):
@@ -57,7 +43,7 @@ def main(argv=None):
     print(f"{'g':>6} {'dt0':>10} {'T':>6} {'shell':>5} {'G(dt0)':>11} {'G(dt0/2)':>11} "
           f"{'bias/err':>8} {'max|b|/G':>9} {'max b/err':>9} {'chi2/K':>7} {'mean z':>7} {'wall s':>7}")
     for g in a.g:
-        dt0 = a.dt or build_spec(g, a.nmax, operator=a.operator)["dt"]
+        dt0 = a.dt or build_spec(g, a.nmax, operator=a.operator).dt
         out = []
         t0 = time.time()
         for dt in (dt0, dt0 / 2):
@@ -65,16 +51,16 @@ def main(argv=None):
                          operator=a.operator, workers=a.workers, burn_in=a.burn_in)
             out.append(r)
         r0, r1 = out
-        b = r0.shell_gamma_static - r1.shell_gamma_static
-        e = np.hypot(r0.shell_gamma_static_err, r1.shell_gamma_static_err)
+        b = r0.shell.gamma_static - r1.shell.gamma_static
+        e = np.hypot(r0.shell.gamma_static_err, r1.shell.gamma_static_err)
         z = b / e
         k = int(np.argmax(np.abs(z)))
-        print(f"{g:6.3g} {dt0:10.3e} {r0.steps * dt0:6.3g} {k + 1:5d} {r0.shell_gamma_static[k]:11.5g} "
-              f"{r1.shell_gamma_static[k]:11.5g} {z[k]:8.2f} {np.max(np.abs(b) / r1.shell_gamma_static):9.2e} "
+        print(f"{g:6.3g} {dt0:10.3e} {r0.steps * dt0:6.3g} {k + 1:5d} {r0.shell.gamma_static[k]:11.5g} "
+              f"{r1.shell.gamma_static[k]:11.5g} {z[k]:8.2f} {np.max(np.abs(b) / r1.shell.gamma_static):9.2e} "
               f"{np.max(np.abs(z)):9.2f} {np.mean(z**2):7.2f} {np.mean(z):7.2f} {time.time() - t0:7.1f}", flush=True)
         for kk in range(len(b)):
-            print(f"#   shell {kk + 1:2d}: {r0.shell_gamma_static[kk]:.6g} +- {r0.shell_gamma_static_err[kk]:.2g}"
-                  f"  {r1.shell_gamma_static[kk]:.6g} +- {r1.shell_gamma_static_err[kk]:.2g}  b/err={z[kk]:+.2f}")
+            print(f"#   shell {kk + 1:2d}: {r0.shell.gamma_static[kk]:.6g} +- {r0.shell.gamma_static_err[kk]:.2g}"
+                  f"  {r1.shell.gamma_static[kk]:.6g} +- {r1.shell.gamma_static_err[kk]:.2g}  b/err={z[kk]:+.2f}")
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ def test_fit_and_initial_rate_on_exact_exponentials():
 
 
 def test_initial_decay_rate_equals_static_gamma():
-    """-dC/dt(0+) = 1/(2<|xi_n|^2>) exactly in equilibrium (derivation in validation.measure);
+    """-dC/dt(0+) = 1/(2<|xi_n|^2>) exactly in equilibrium (derivation in validation.engine.measure);
     the nonlinear simulation shows it within 4 s.e. plus the stated O(dt) allowance
     (Gamma dt)/4 relative, per |n|^2 class."""
     r = simulate(0.1, 4, time=4, realizations=16, seed=21, batch=16)

@@ -189,18 +189,18 @@ def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
     progress: True for a bar on stderr, or a callable receiving the realization-steps done.
     stop_after_segments (testing aid): see `run_tasks`; returns None.
     """
-    R, batch, total = spec.realizations, spec.batch, spec.total_steps
+    R, total = spec.realizations, spec.total_steps
     if segment is None:
         segment = default_segment(spec)
     elif segment % NOISE_BLOCK:
         raise ValueError(f"segment must be a multiple of {NOISE_BLOCK}")
-    firsts = list(range(0, R, batch))
     own = executor is None and workers > 1
     ex = executor or (ProcessPoolExecutor(workers) if workers > 1 else InlineExecutor())
     bar = None if callable(progress) else progress_bar(total * R, "simulate", bool(progress))
     report = progress if callable(progress) else (lambda done: bar.update(done - bar.n))
     try:
-        states = run_tasks(spec, init_task, run_segment, len(firsts), total, segment, executor=ex, checkpoint=checkpoint,
+        states = run_tasks(spec, init_task, run_segment, -(-R // spec.batch), total, segment,
+                           executor=ex, checkpoint=checkpoint,
                            on_progress=lambda sts: report(sum(s["step"] * s["count"] for s in sts)),
                            stop_after_segments=stop_after_segments)
         if states is None:
