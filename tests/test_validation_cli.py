@@ -18,7 +18,7 @@ def run(args, **kw):
     ["--g", "-1", "--nmax", "4"], ["--g", "1", "--nmax", "0"], ["--g", "1", "--nmax", "4", "--dt", "0"],
     ["--g", "1", "--nmax", "4", "--realizations", "0"], ["--g", "1", "--nmax", "4", "--integrator", "rk"],
     ["--g", "1", "--nmax", "4", "--dealias", "no"], ["--g", "x", "--nmax", "4"],
-    ["--g", "1", "--nmax", "4", "--steps", "4", "--time", "1"]])
+    ["--g", "1", "--nmax", "4", "--steps", "4", "--time", "1"], ["--g", "1", "--nmax", "2", "--time", "0.01"]])
 def test_bad_input_exit_2(bad):
     p = run(bad)
     assert p.returncode == 2
@@ -86,3 +86,13 @@ def test_out_hdf5_without_h5py_is_a_one_line_error(tmp_path):
     p = subprocess.run(CMD + BASE + ["--out", str(tmp_path / "r.h5")], capture_output=True, text=True,
                        env=env, timeout=120)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "h5py" in p.stderr
+
+
+def test_subcommands_and_bad_command():
+    """python -m validation: one parser; a missing or unknown command is a one-line error, exit 2."""
+    for bad in ([], ["nonsense"]):
+        p = subprocess.run([sys.executable, "-m", "validation", *bad], capture_output=True, text=True, timeout=120)
+        assert p.returncode == 2 and p.stderr.count("\n") == 1 and "Traceback" not in p.stderr, p.stderr
+    p = subprocess.run([sys.executable, "-m", "validation", "report", "--out", "unused", "--quick", "--dry-run"],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and "projected:" in p.stdout, p.stderr

@@ -109,7 +109,7 @@ def test_bad_arguments():
     for kw in (dict(g=-1.0, nmax=4), dict(g=1.0, nmax=0), dict(g=1.0, nmax=4, dt=0.0),
                dict(g=1.0, nmax=4, realizations=0), dict(g=1.0, nmax=4, integrator="rk4"),
                dict(g=1.0, nmax=4, dealias="none"), dict(g=0.0, nmax=4, linear=True),
-               dict(g=1.0, nmax=4, steps=10, time=1.0)):
+               dict(g=1.0, nmax=4, steps=10, time=1.0), dict(g=1.0, nmax=4, steps=2)):
         with pytest.raises(ValueError):
             build_spec(**kw)
 

@@ -139,3 +139,17 @@ def test_bad_input():
         FvKModel(1.0, 0)
     with pytest.raises(ValueError):
         FvKModel(1.0, 4, dealias="bogus")
+
+
+def test_from_full_plane_is_the_rfft_layout():
+    """The one full-plane -> compact map: entry (row, col) is mode (kx[row], col); n = 0 gets `zero`."""
+    nmax = 4
+    lat = CompactLattice(nmax)
+    nx, ny = np.meshgrid(np.arange(-nmax, nmax + 1), np.arange(-nmax, nmax + 1), indexing="ij")
+    full = 100.0 * nx + ny
+    comp = lat.from_full_plane(full)
+    for r in range(2 * nmax + 1):
+        for c in range(nmax + 1):
+            want = 0.0 if (r, c) == (0, 0) else 100.0 * lat.kx[r, 0] + c
+            assert comp[r, c] == want, (r, c)
+    assert np.isnan(lat.from_full_plane(full, np.nan)[0, 0])

@@ -246,6 +246,8 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
     if int(batch) != batch or batch < 1:
         _bad(f"batch must be an integer >= 1, got {batch!r}")
     nsamples = steps // sample_every
+    if nsamples < 3:  # the correlator's fits need lags 0, 1, 2 samples
+        _bad(f"a run needs at least 3 samples after burn-in (steps // sample_every), got {nsamples}")
     ml = min(nsamples // 2, int(math.ceil(4.0 * tau_max(g) / (dt * sample_every)))) if max_lag is None \
         else int(math.ceil(max_lag / (dt * sample_every)))
     return SimulationSpec(g=g, nmax=nmax, dt=dt, steps=steps, burn_in_steps=burn_steps, realizations=R,
