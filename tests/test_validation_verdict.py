@@ -14,8 +14,9 @@ import sys
 import numpy as np
 import pytest
 
-from validation import richardson, simulate
+from validation import simulate
 from validation.bridge import lattice_theories as theory, theory_dynamic
+from validation.richardson import richardson
 from validation.engine.lattice import CompactLattice
 from validation.verdict import (STATIC_HEADER, compare, markdown, run_verdict, verdict_from_dict,
                                 _extrapolate, main)

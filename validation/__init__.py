@@ -18,7 +18,6 @@ from .api import (BATCH_POINTS, ModeStatistics, SimulationResult, SimulationSpec
                   coarse_dt, simulate)
 from .engine.integrators import BlowUpError
 from .io import HDF5_SUFFIXES
-from .richardson import richardson
 
 __all__ = ["simulate", "SimulationSpec", "SimulationResult", "Statistics", "ModeStatistics", "build_spec",
-           "coarse_dt", "richardson", "BlowUpError", "HDF5_SUFFIXES", "BATCH_POINTS"]
+           "coarse_dt", "BlowUpError", "HDF5_SUFFIXES", "BATCH_POINTS"]

@@ -212,6 +212,9 @@ def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True
     drives them one after the other (the right thing for an in-process executor).
     """
     os.makedirs(cache_dir, exist_ok=True)
+    # start the executor's workers now, from this thread alone: a process pool forks them, and a
+    # fork while the driver threads run can copy a lock one of them holds into a worker
+    executor.submit(int).result()
     keys = [run_key(r) for r in runs]
     board = ProgressBoard(runs, keys, enabled=progress)
     todo = []

@@ -41,9 +41,15 @@ class InlineExecutor(Executor):
         return f
 
 
+class _Bar(tqdm):
+    # no monitor thread: a thread running while a process pool forks its workers can leave a
+    # lock held in them
+    monitor_interval = 0
+
+
 def progress_bar(total: float, label: str, enabled: bool) -> tqdm:
     """The progress bar on stderr of a run (disabled: no output)."""
-    return tqdm(total=total, desc=label, file=sys.stderr, disable=not enabled, leave=False,
+    return _Bar(total=total, desc=label, file=sys.stderr, disable=not enabled, leave=False,
                 dynamic_ncols=True, mininterval=0.5)
 
 
