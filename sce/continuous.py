@@ -42,7 +42,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ConvergenceError, check_g
+from .checks import check_g, check_nmax, check_tol
+from .errors import ConvergenceError
+from .solution import Solution
 
 __all__ = [
     "GAMMA_C",
@@ -340,7 +342,7 @@ def _eval_branch_vec(sign, tau, order=30, rtol=1e-16):
 # public result and solver
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class ContinuousSolution:
+class ContinuousSolution(Solution):
     r"""Solution Γ(n) of eq:cont integ eq for one (g, n_max).
 
     Attributes
@@ -353,12 +355,11 @@ class ContinuousSolution:
         ``"upper"`` (γ > γ_c: Γ turns over to ~A n⁴), ``"lower"`` (γ < γ_c), ``"critical"``
         (γ = γ_c or g = 0 with n_max = ∞: Γ = √(π/2) n³ exactly) or ``"no-cutoff"`` (n_max = ∞, g > 0).
     n, values : ndarray
-        The nodes where the integral equation was re-evaluated, and Γ there.
+        The nodes where the integral equation was re-evaluated (``grid``), and Γ there.
     residual : float
         Max relative residual of the *integral* equation at the nodes (composite Gauss–Legendre).
     iterations : int
         Newton iterations of the shift root find.
-    converged : bool
     message : str
     """
 
@@ -370,7 +371,6 @@ class ContinuousSolution:
     values: np.ndarray = field(repr=False)
     residual: float
     iterations: int
-    converged: bool
     message: str
     _tau0: float = field(repr=False, default=0.0)  # τ of the manifold at the reference scale
     _z0: float | None = field(repr=False, default=None)
@@ -414,18 +414,17 @@ class ContinuousSolution:
             return y, dy
         return _eval_branch_vec(sign, tau, self._order, self._rtol)
 
+    @property
+    def grid(self):
+        """The nodes n of ``values``."""
+        return self.n
+
     def gamma(self, n):
         """Γ(n) at any real 0 < n <= n_max (vectorised), relative error <= 1e-10."""
         n_arr = np.asarray(n, dtype=float)
         y, _ = self._y_dy(n_arr)
         out = n_arr**3 * y
         return out if out.ndim else float(out)
-
-    __call__ = gamma
-
-    def structure_factor(self, n):
-        """⟨ξ̄_n ξ̄_−n⟩ = 1/(2Γ(n)) (eq:nonlin static 2 pt zeroth order), bar units."""
-        return 0.5 / self.gamma(n)
 
     def local_exponent(self, n):
         """d ln Γ / d ln n = 3 + (d ln y/d ln n), exact from the trajectory (3 at small n, -> 4 in the n⁴ tail)."""
@@ -436,14 +435,8 @@ class ContinuousSolution:
 
 
 def _check_g_nmax(g, nmax):
-    g = check_g(g)
-    try:
-        nmax = float(nmax)
-    except (TypeError, ValueError):
-        raise ValueError(f"nmax must be a number >= 1 or inf, got {nmax!r}") from None
-    if math.isnan(nmax) or nmax < 1:
-        raise ValueError(f"nmax must be >= 1 (or inf), got {nmax!r}")
-    return g, nmax
+    """g and n_max (as a float) by the package's rules (``sce.checks``)."""
+    return check_g(g), float(check_nmax(nmax))
 
 
 def _gauss_legendre(m):
@@ -495,7 +488,7 @@ def _residual(sol, forcing, t_nodes, finite):
     return float(np.max(np.abs(y_nodes - rhs) / y_nodes))
 
 
-def solve_continuous(g, nmax=math.inf, *, tol=1e-11, order=30, rtol=1e-16, nodes_per_unit=4):
+def solve_continuous(g, nmax=math.inf, *, tol=1e-11, taylor_order=30, rtol=1e-16, nodes_per_unit=4):
     r"""Solve eq:cont integ eq for Γ(n), 0 < n <= n_max.
 
     Parameters
@@ -507,7 +500,7 @@ def solve_continuous(g, nmax=math.inf, *, tol=1e-11, order=30, rtol=1e-16, nodes
         Γ = √(π/2) n³ exactly).
     tol : float
         Largest acceptable max relative residual of the integral equation at the nodes.
-    order, rtol : int, float
+    taylor_order, rtol : int, float
         Taylor order and per-step relative tolerance of the universal trajectory
         (lower them only to study convergence).
     nodes_per_unit : int
@@ -526,12 +519,13 @@ def solve_continuous(g, nmax=math.inf, *, tol=1e-11, order=30, rtol=1e-16, nodes
         If the re-evaluated residual exceeds ``tol`` (carries the residual).
     """
     g, nmax = _check_g_nmax(g, nmax)
+    tol = check_tol(tol)
     finite = math.isfinite(nmax)
     z0 = None
     if not finite and g == 0:
         branch, tau0, iters, gn = "critical", 0.0, 0, 0.0
     elif not finite:
-        b = _float_branch(1, order, rtol)
+        b = _float_branch(1, taylor_order, rtol)
         branch, tau0, iters, gn = "no-cutoff", -b.log_c, 0, math.inf  # Γ -> g n⁴: u = c e^τ = g n
     else:
         gn = g * nmax
@@ -540,12 +534,12 @@ def solve_continuous(g, nmax=math.inf, *, tol=1e-11, order=30, rtol=1e-16, nodes
         else:
             sign = 1 if gn > GAMMA_C else -1
             branch = "upper" if sign > 0 else "lower"
-            b = _float_branch(sign, order, rtol)
+            b = _float_branch(sign, taylor_order, rtol)
             tau0, z0, iters = b.find_tau(4 * gn)
             if tau0 is None:  # exactly at the fixed point within rounding
                 branch, tau0, z0 = "critical", 0.0, None
-    sol = ContinuousSolution(g, nmax, gn, branch, np.empty(0), np.empty(0), 0.0, iters, True, "",
-                             tau0, z0, order, rtol)
+    sol = ContinuousSolution(g, nmax, gn, branch, np.empty(0), np.empty(0), 0.0, iters, "",
+                             tau0, z0, taylor_order, rtol)
     # residual nodes in t = ln(n/n_ref): from deep in the n³ region to the cut-off (or the n⁴ tail)
     if finite:
         t_lo = min(-12.0, -math.log(max(gn, 1e-300)) - 12.0) if gn > 0 else -12.0
@@ -567,14 +561,11 @@ def solve_continuous(g, nmax=math.inf, *, tol=1e-11, order=30, rtol=1e-16, nodes
     else:
         res = _residual(sol, forcing, t_nodes, finite)
     values = sol.gamma(n_nodes)
-    converged = res <= tol
-    msg = (f"converged: residual {res:.2e} <= {tol:.1e}" if converged
-           else f"residual {res:.2e} exceeds tolerance {tol:.1e}")
-    sol = ContinuousSolution(g, nmax, gn, branch, n_nodes, values, res, iters, converged, msg,
-                             tau0, z0, order, rtol)
-    if not converged:
-        raise ConvergenceError(f"continuous SCE solve for g={g!r}, nmax={nmax!r}: {msg}", res, iters)
-    return sol
+    if not res <= tol:
+        raise ConvergenceError(f"continuous SCE solve for g={g!r}, nmax={nmax!r}: residual {res:.2e} exceeds "
+                               f"tolerance {tol:.1e}", res, iters)
+    return ContinuousSolution(g, nmax, gn, branch, n_nodes, values, res, iters,
+                              f"converged: residual {res:.2e} <= {tol:.1e}", tau0, z0, taylor_order, rtol)
 
 
 # --------------------------------------------------------------------------------------

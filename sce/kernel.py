@@ -41,6 +41,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.fft as sfft
 
+from .checks import LATTICES, check_lattice_kind, check_nmax
+
 __all__ = [
     "Lattice",
     "KernelFFT",
@@ -63,7 +65,6 @@ __all__ = [
     "LATTICES",
 ]
 
-LATTICES = ("box", "disk")
 _BINOM4 = (1, 4, 6, 4, 1)
 
 
@@ -111,32 +112,6 @@ class Lattice:
         """|n|² as an integer array."""
         return self.nx * self.nx + self.ny * self.ny
 
-    def index(self, nx, ny):
-        """Array indices of mode (nx, ny); ValueError if outside the (2n_max+1)² grid."""
-        nx = np.asarray(nx)
-        ny = np.asarray(ny)
-        if np.any(np.abs(nx) > self.nmax) or np.any(np.abs(ny) > self.nmax):
-            raise ValueError(f"mode outside the lattice |n_x|, |n_y| <= {self.nmax}")
-        return nx + self.nmax, ny + self.nmax
-
-
-def _check_nmax(nmax):
-    if isinstance(nmax, bool) or not isinstance(nmax, (int, np.integer)):
-        if isinstance(nmax, float) and nmax.is_integer():
-            nmax = int(nmax)
-        else:
-            raise ValueError(f"nmax must be a positive integer for a lattice, got {nmax!r}")
-    nmax = int(nmax)
-    if nmax < 1:
-        raise ValueError(f"nmax must be >= 1, got {nmax}")
-    return nmax
-
-
-def _check_kind(kind):
-    if kind not in LATTICES:
-        raise ValueError(f"lattice must be one of {LATTICES}, got {kind!r}")
-    return kind
-
 
 @functools.lru_cache(maxsize=16)
 def _lattice(nmax, kind):
@@ -158,12 +133,12 @@ def get_lattice(nmax, lattice="box"):
     """The (cached) ``Lattice`` for n_max and ``lattice`` in {"box", "disk"}."""
     if isinstance(lattice, Lattice):
         return lattice
-    return _lattice(_check_nmax(nmax), _check_kind(lattice))
+    return _lattice(check_nmax(nmax, lattice=True), check_lattice_kind(lattice))
 
 
 def difference_grid(nmax):
     """(m_x, m_y) integer arrays on the (4n_max+1)² grid of differences m = n − ℓ."""
-    nmax = _check_nmax(nmax)
+    nmax = check_nmax(nmax, lattice=True)
     r = np.arange(-2 * nmax, 2 * nmax + 1)
     return np.meshgrid(r, r, indexing="ij")
 
@@ -338,16 +313,9 @@ def lattice_sum(f, lat, kernel=None, symmetric=False, accurate=False, workers=No
     wk = _workers(workers, lat.M)
     fh = sfft.rfft2(f, s=(M, M), workers=wk)
     mono = _monomials(lat.nmax, lat.kind)  # C(4,j) n_x^j (−n_y)^{4−j}, j = 0..4 (cached)
-    js = (0, 1, 2) if symmetric else (0, 1, 2, 3, 4)
-    A = {}
-    for j in js:
-        A[j] = sfft.irfft2(fh * kern.hat[j], s=(M, M), workers=wk)[:L, :L]
-    if symmetric:
-        A[3] = A[1].T
-        A[4] = A[0].T
-    out = mono[0] * A[0]
+    out = mono[0] * sfft.irfft2(fh * kern.hat[0], s=(M, M), workers=wk)[:L, :L]
     for j in range(1, 5):
-        out += mono[j] * A[j]
+        out += mono[j] * sfft.irfft2(fh * kern.hat[j], s=(M, M), workers=wk)[:L, :L]
     if accurate:
         n4 = mono[5]
         af = np.abs(f)

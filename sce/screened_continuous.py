@@ -72,7 +72,8 @@ from scipy.optimize import newton_krylov
 from scipy.optimize import NoConvergence
 from scipy.special import expit
 
-from .errors import ConvergenceError, check_g
+from .checks import check_g, check_maxiter, check_nmax, check_tol
+from .errors import ConvergenceError
 
 __all__ = ["ScreenedContinuousSolution", "solve_screened_continuous", "ETA_SCSA"]
 
@@ -883,12 +884,7 @@ class ScreenedContinuousSolution:
 
 def _check(g, nmax):
     g = check_g(g)
-    try:
-        nmax = float(nmax)
-    except (TypeError, ValueError):
-        raise ValueError(f"nmax must be a number or inf, got {nmax!r}") from None
-    if math.isnan(nmax) or nmax <= 0:
-        raise ValueError(f"nmax must be > 0 (or inf), got {nmax!r}")
+    nmax = float(check_nmax(nmax))
     if math.isinf(nmax) and g == 0:
         raise ValueError("g = 0 with nmax = inf has no screened solution (the bubble diverges "
                          "logarithmically in the UV); give g > 0 or a finite nmax")

@@ -31,11 +31,11 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse.linalg import LinearOperator, gmres
 
-from .errors import ConvergenceError, check_g
-from .lattice import ModeAccess
-from .kernel import Cross4, difference_grid, get_lattice, kernel_fft, lattice_sum, shell_stats
+from .checks import check_g, check_maxiter, check_tol
+from .kernel import Cross4, difference_grid, get_lattice, kernel_fft, lattice_sum
+from .lattice import LatticeModes, lattice_fields, lattice_start, masked_newton_step, relative_update, solve_lattice
+from .newton import damped_newton
 
 __all__ = [
     "ScreenedLatticeSolution",
@@ -84,48 +84,22 @@ def residual_screened_lattice(gamma, g, nmax, lattice="box", screened=True, work
 
 
 @dataclass(frozen=True)
-class ScreenedLatticeSolution(ModeAccess):
-    r"""Solution of the screened lattice equations (module docstring; P ≡ 0 gives eq:disc integ eq).
+class ScreenedLatticeSolution(LatticeModes):
+    r"""Solution of the screened lattice equations (module docstring; P ≡ 0 gives eq:disc integ eq):
+    the fields of ``sce.lattice.LatticeModes``, and
 
-    Attributes
-    ----------
-    g, nmax, lattice, screened : the problem (``screened=False``: P ≡ 0, the bare SCE).
-    gamma : (2n_max+1, 2n_max+1) array, Γ at mode (nx[i,j], ny[i,j]); NaN off the lattice and at 0.
-    nx, ny : integer mode coordinates (``indexing="ij"``: gamma[n_x+n_max, n_y+n_max]).
-    axis : Γ_(n,0), n = 1..n_max.
-    shell_k, shell, shell_count, anisotropy : shells k = 1..n_max (round(|n|) = k over the full
-        plane); ``shell`` is the harmonic mean of Γ over the shell (what a simulation's
-        shell-averaged structure factor measures), ``anisotropy`` max/min of Γ on the shell.
+    screened : False if P ≡ 0 was imposed (the bare SCE).
     P : (4n_max+1, 4n_max+1) bubble P(m) on the difference grid (index [m_x+2n_max, m_y+2n_max]).
     mx, my : integer coordinates of ``P``.
     P_axis : P at (m,0), m = 1..2n_max.  ``screening_axis``: P/|m|⁴ there.
-    residual : max relative residual; iterations (Newton), krylov_iterations, converged, message,
-    elapsed (s).
     """
 
-    g: float
-    nmax: int
-    lattice: str
     screened: bool
-    gamma: np.ndarray = field(repr=False)
-    nx: np.ndarray = field(repr=False)
-    ny: np.ndarray = field(repr=False)
-    axis: np.ndarray = field(repr=False)
-    shell_k: np.ndarray = field(repr=False)
-    shell: np.ndarray = field(repr=False)
-    shell_count: np.ndarray = field(repr=False)
-    anisotropy: np.ndarray = field(repr=False)
     P: np.ndarray = field(repr=False)
     mx: np.ndarray = field(repr=False)
     my: np.ndarray = field(repr=False)
     P_axis: np.ndarray = field(repr=False)
     screening_axis: np.ndarray = field(repr=False)
-    residual: float
-    iterations: int
-    krylov_iterations: int
-    converged: bool
-    message: str
-    elapsed: float
 
     def bubble_at(self, mx, my):
         """P(m) at integer m with |m_x|, |m_y| <= 2 n_max."""
@@ -136,17 +110,13 @@ class ScreenedLatticeSolution(ModeAccess):
         out = self.P[mx + 2 * self.nmax, my + 2 * self.nmax]
         return out if np.ndim(out) else float(out)
 
-    def shell_stats(self, kmax=None):
-        """Per-shell k, count, shell (harmonic mean), anisotropy for k = 1..kmax (default n_max)."""
-        return shell_stats(self.gamma, get_lattice(self.nmax, self.lattice), kmax)
-
 
 def solve_screened_lattice(
     g,
     nmax,
     lattice="box",
-    tol=1e-12,
     *,
+    tol=1e-12,
     screened=True,
     symmetric=True,
     maxiter=60,
@@ -176,30 +146,18 @@ def solve_screened_lattice(
     g = check_g(g)
     lat = get_lattice(nmax, lattice)
     nmax = lat.nmax
-    if not (isinstance(tol, (int, float)) and 0 < tol < 1):
-        raise ValueError(f"tol must be in (0, 1), got {tol!r}")
-    if int(maxiter) < 1:
-        raise ValueError(f"maxiter must be >= 1, got {maxiter!r}")
+    tol = check_tol(tol)
+    maxiter = check_maxiter(maxiter)
     mask = lat.mask
     n2 = lat.n2.astype(float)
     gn4 = g * n2 * n2
     K = 4 * nmax + 1
-    if gamma0 is None:
-        from .lattice import solve_lattice
-
-        gam = np.array(solve_lattice(g, nmax, lat.kind, tol=1e-6).gamma)
-    else:
-        gam = np.array(gamma0, dtype=float)
-        if gam.shape != lat.shape:
-            raise ValueError(f"gamma0 must have shape {lat.shape}, got {gam.shape}")
-        if np.any(~(gam[mask] > 0)):
-            raise ValueError("gamma0 must be positive on the lattice")
     sym = symmetrize_diff if symmetric else (lambda a: a)
-    gam = sym(np.where(mask, gam, 1.0))
+    gam = sym(lattice_start(gamma0, lat, lambda: np.array(solve_lattice(g, nmax, lat.kind, tol=1e-6).values)))
     zeroP = np.zeros((K, K))
 
-    def state(gm):
-        """Residual and the pieces the Jacobian reuses."""
+    def residual_fn(gm):
+        """Residual, its max norm, and the pieces the Jacobian reuses."""
         f = sym(np.where(mask, 1.0 / gm, 0.0))
         c4 = Cross4(f, lat, workers) if screened else None
         P = 0.25 * c4() if screened else zeroP
@@ -208,79 +166,36 @@ def solve_screened_lattice(
         kern = kernel_fft(lat, sym(W), workers=workers)
         rhs = gn4 + 0.5 * lattice_sum(f, lat, kernel=kern, symmetric=symmetric, workers=workers)
         r = np.where(mask, (gm - rhs) / gm, 0.0)
-        return r, (f, c4, P, W, kern)
+        return r, float(np.max(np.abs(r))), (f, c4, P, W, kern)
 
-    sel = np.flatnonzero(mask)
-    N = sel.size
-    r, st = state(gam)
-    res = float(np.max(np.abs(r)))
-    it = nkry = 0
-    msg = ""
-    while res > tol and it < maxiter:
-        it += 1
-        f, c4, P, W, kern = st
-        W2 = W * W
+    def jacobian(v, _gam, state):
+        f, c4, P, W, kern = state
+        vf = sym(v) * f
+        out = 0.5 * lattice_sum(vf, lat, kernel=kern, symmetric=symmetric, workers=workers)
+        if screened:
+            kd = kernel_fft(lat, sym(W * W * c4(vf)), workers=workers)
+            out -= 0.25 * lattice_sum(f, lat, kernel=kd, symmetric=symmetric, workers=workers)
+        return f * out
 
-        def matvec(v, f=f, c4=c4, W2=W2, kern=kern):
-            vf = np.zeros(lat.shape)
-            vf.ravel()[sel] = np.ravel(v)
-            vf = sym(vf) * f
-            out = 0.5 * lattice_sum(vf, lat, kernel=kern, symmetric=symmetric, workers=workers)
-            if screened:
-                dW = sym(W2 * c4(vf))
-                kd = kernel_fft(lat, dW, workers=workers)
-                out -= 0.25 * lattice_sum(f, lat, kernel=kd, symmetric=symmetric, workers=workers)
-            return np.ravel(v) + (f * out).ravel()[sel]
-
-        counter = [0]
-
-        def cb(_):
-            counter[0] += 1
-
-        A = LinearOperator((N, N), matvec=matvec, dtype=float)
-        b = -r.ravel()[sel]
-        eta = min(0.1, max(0.2 * tol / res, 0.1 * res))
-        v, _info = gmres(A, b, rtol=eta, atol=0.0, restart=min(restart, N),
-                         maxiter=max(1, max_krylov // restart), callback=cb, callback_type="pr_norm")
-        nkry += counter[0]
-        dv = np.zeros(lat.shape)
-        dv.ravel()[sel] = v
-        dv = sym(dv)
-        step = 1.0
-        ok = False
-        while step >= 1e-3:
-            trial = gam * (1.0 + step * dv)
-            if np.all(trial[mask] > 0):
-                rt, stt = state(trial)
-                rest = float(np.max(np.abs(rt)))
-                if rest < res:
-                    ok = True
-                    break
-            step *= 0.5
-        if not ok:
-            msg = "line search failed"
-            break
-        gam, r, res, st = trial, rt, rest, stt
-    if res > tol:
-        raise ConvergenceError(
-            f"solve_screened_lattice(g={g:g}, nmax={nmax}, lattice={lat.kind!r}) missed tol={tol:g}"
-            + (f": {msg}" if msg else ""), residual=res, iterations=it)
-    P = st[2].copy()
-    gamma = np.where(mask, gam, np.nan)
-    sst = shell_stats(gamma, lat)
+    res = damped_newton(
+        residual_fn, gam, masked_newton_step(lat, sym, jacobian, restart, max_krylov),
+        tol=tol, maxiter=maxiter, update=relative_update, admissible=lambda trial: bool(np.all(trial[mask] > 0)),
+        name=f"solve_screened_lattice(g={g:g}, nmax={nmax}, lattice={lat.kind!r})")
+    P = res.state[2].copy()
+    fields, _ = lattice_fields(res.x, lat)
     mx, my = difference_grid(nmax)
     P_axis = P[2 * nmax + 1:, 2 * nmax].copy()
     ms = np.arange(1, 2 * nmax + 1, dtype=float)
-    for a in (gamma, P, P_axis):
+    for a in (P, P_axis):
         a.setflags(write=False)
     return ScreenedLatticeSolution(
-        g=g, nmax=nmax, lattice=lat.kind, screened=bool(screened), gamma=gamma, nx=lat.nx, ny=lat.ny,
-        axis=gamma[nmax + 1:, nmax].copy(), shell_k=sst["k"], shell=sst["shell"], shell_count=sst["count"],
-        anisotropy=sst["anisotropy"], P=P, mx=mx, my=my, P_axis=P_axis, screening_axis=P_axis / ms**4,
-        residual=res, iterations=it, krylov_iterations=nkry, converged=True,
-        message=f"converged: max relative residual {res:.2e} <= {tol:g} after {it} Newton steps, {nkry} "
-        f"Jacobian products ({lat.kind} lattice, {lat.n_modes} modes, {'screened' if screened else 'P = 0'})",
+        g=g, nmax=nmax, lattice=lat.kind, **fields, residual=res.residual, iterations=res.iterations,
+        krylov_iterations=res.linear_iterations,
+        message=f"converged: max relative residual {res.residual:.2e} <= {tol:g} after {res.iterations} Newton "
+        f"steps, {res.linear_iterations} Jacobian products ({lat.kind} lattice, {lat.n_modes} modes, "
+        f"{'screened' if screened else 'P = 0'})",
         elapsed=time.perf_counter() - t0,
+        screened=bool(screened), P=P, mx=mx, my=my, P_axis=P_axis, screening_axis=P_axis / ms**4,
     )
 
 

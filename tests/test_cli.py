@@ -113,7 +113,7 @@ def test_discrete_columns_json(capsys):
             assert m["gamma_discrete_axis"] is None and m["gamma_discrete_shell"] is None
             continue
         k = int(m["n"])
-        assert m["gamma_discrete_axis"] == pytest.approx(float(ls.gamma_at(k, 0)), rel=1e-10)
+        assert m["gamma_discrete_axis"] == pytest.approx(float(ls.gamma(k, 0)), rel=1e-10)
         assert m["gamma_discrete_shell"] == pytest.approx(float(ls.shell[k - 1]), rel=1e-10)
     # the discrete fit is the relative least-squares fit to the shell values
     from sce.analysis import fit_cubic_quartic

@@ -30,7 +30,7 @@ def test_quad_residual_at_random_n(g, nmax, rng):
     top = nmax if math.isfinite(nmax) else 1e4 / max(g, 1e-2)
     for n in np.exp(rng.uniform(math.log(1e-3), math.log(top), 4)):
         assert quad_residual(sol, float(n)) <= 1e-10, n
-    assert sol.converged and sol.residual <= 1e-11
+    assert sol.residual <= 1e-11
 
 
 @pytest.mark.parametrize("nmax", [1, 3, 7, 20, 64, 1000])
@@ -142,7 +142,7 @@ def test_refinement_convergence():
     exact = np.array([float(v) for v in ref.gamma(list(n))])
     errs = []
     for rtol in (1e-4, 1e-6, 1e-8, 1e-10):
-        sol = solve_continuous(0.1, 20, order=8, rtol=rtol, tol=1.0)
+        sol = solve_continuous(0.1, 20, taylor_order=8, rtol=rtol, tol=1.0)
         errs.append(np.max(np.abs(sol.gamma(n) / exact - 1)))
     errs = np.array(errs)
     assert np.all(errs[1:] < errs[:-1] / 10)
@@ -151,7 +151,7 @@ def test_refinement_convergence():
 
 def test_nonconvergence_raises():
     with pytest.raises(ConvergenceError) as e:
-        solve_continuous(0.1, 20, order=4, rtol=1e-2)
+        solve_continuous(0.1, 20, taylor_order=4, rtol=1e-2)
     assert e.value.residual > 1e-11
 
 

@@ -39,23 +39,23 @@ def test_equals_dense_newton(kind, nmax, g):
     assert res_ref < 1e-13
     for symmetric in (True, False):
         sol = solve_lattice(g, nmax, kind, symmetric=symmetric)
-        assert sol.converged and sol.residual <= 1e-12
+        assert sol.residual <= 1e-12
         m = get_lattice(nmax, kind).mask
-        assert np.max(np.abs(sol.gamma[m] / ref[m] - 1)) < 5e-12
+        assert np.max(np.abs(sol.values[m] / ref[m] - 1)) < 5e-12
 
 
 @pytest.mark.parametrize("kind", ["box", "disk"])
 def test_symmetries_without_assuming_them(kind):
     # symmetric=False: nothing in the solve imposes D4; the result must have it to round-off
     sol = solve_lattice(0.1, 10, kind, symmetric=False)
-    G = np.where(np.isnan(sol.gamma), 0.0, sol.gamma)
-    scale = np.nanmax(sol.gamma)
+    G = np.where(np.isnan(sol.values), 0.0, sol.values)
+    scale = np.nanmax(sol.values)
     for img in (G.T, G[::-1, :], G[:, ::-1]):
         assert np.max(np.abs(img - G)) <= 1e-13 * scale
         m = G > 0
         assert np.max(np.abs(img[m] / G[m] - 1)) < 1e-12
     sym = solve_lattice(0.1, 10, kind)
-    assert np.nanmax(np.abs(sym.gamma / sol.gamma - 1)) < 1e-12
+    assert np.nanmax(np.abs(sym.values / sol.values - 1)) < 1e-12
 
 
 @pytest.mark.parametrize("kind,nmax", [("box", 8), ("disk", 8), ("box", 3)])
@@ -82,7 +82,7 @@ def test_fft_residual_equals_direct(kind, nmax, rng):
 def test_residual_is_independently_small():
     sol = solve_lattice(0.05, 12, "box")
     lat = get_lattice(12, "box")
-    r = residual_lattice(sol.gamma, 0.05, lat)
+    r = residual_lattice(sol.values, 0.05, lat)
     assert np.nanmax(np.abs(r)) <= 1e-12
     assert np.nanmax(np.abs(r)) == pytest.approx(sol.residual, rel=0.5, abs=1e-13)
 
@@ -93,7 +93,7 @@ def test_start_independent():
     n = np.sqrt(lat.n2.astype(float))
     sol1 = solve_lattice(0.2, 8, "disk")
     sol2 = solve_lattice(0.2, 8, "disk", gamma0=np.where(lat.mask, 3 * n**3 + 1, 1.0))
-    assert np.nanmax(np.abs(sol1.gamma / sol2.gamma - 1)) < 1e-12
+    assert np.nanmax(np.abs(sol1.values / sol2.values - 1)) < 1e-12
 
 
 @pytest.mark.parametrize("kind", ["box", "disk"])
@@ -109,7 +109,7 @@ def test_large_g_first_order(kind):
     gs = [4.0, 8.0, 16.0, 32.0]
     for g in gs:
         sol = solve_lattice(g, nmax, kind)
-        d1 = sol.gamma - g * n2**2 - S / (2 * g)
+        d1 = sol.values - g * n2**2 - S / (2 * g)
         first.append(np.nanmax(np.abs(d1[m]) / S[m]))
         second.append(np.nanmax(np.abs(d1[m] * g**3 + 0.25 * T2[m]) / T2[m]))
     first, second = np.array(first), np.array(second)
@@ -126,7 +126,7 @@ def test_exact_smallest_disk(g):
     # so Γ = g + 1/(4Γ), Γ = (g + √(g² + 1))/2
     sol = solve_lattice(g, 1, "disk")
     exact = (g + math.sqrt(g * g + 1)) / 2
-    assert np.allclose(sol.gamma[np.isfinite(sol.gamma)], exact, rtol=1e-13, atol=0)
+    assert np.allclose(sol.values[np.isfinite(sol.values)], exact, rtol=1e-13, atol=0)
     assert sol.shell_count[0] == 4
 
 
@@ -139,18 +139,18 @@ def test_nonconvergence_raises():
 def test_g_zero_and_output(rng):
     nmax = 6
     sol = solve_lattice(0.0, nmax, "box")
-    assert isinstance(sol, LatticeSolution) and sol.converged and sol.iterations >= 1
+    assert isinstance(sol, LatticeSolution) and sol.iterations >= 1
     lat = get_lattice(nmax, "box")
-    assert np.isnan(sol.gamma[nmax, nmax]) and np.all(np.isfinite(sol.gamma[lat.mask]))
-    assert sol.nx.shape == sol.gamma.shape and sol.nx[nmax + 2, nmax] == 2
-    # axis values and gamma_at
-    assert np.array_equal(sol.axis, [sol.gamma_at(n, 0) for n in range(1, nmax + 1)])
-    assert sol.gamma_at(3, -2) == sol.gamma[nmax + 3, nmax - 2]
-    assert np.allclose(sol.gamma_at(np.array([1, 2]), np.array([1, 0])), [sol(1, 1), sol(2, 0)])
-    assert sol.structure_factor_at(1, 0) == pytest.approx(0.5 / sol.axis[0])
+    assert np.isnan(sol.values[nmax, nmax]) and np.all(np.isfinite(sol.values[lat.mask]))
+    assert sol.nx.shape == sol.values.shape and sol.nx[nmax + 2, nmax] == 2
+    # axis values and gamma
+    assert np.array_equal(sol.axis, [sol.gamma(n, 0) for n in range(1, nmax + 1)])
+    assert sol.gamma(3, -2) == sol.values[nmax + 3, nmax - 2]
+    assert np.allclose(sol.gamma(np.array([1, 2]), np.array([1, 0])), [sol(1, 1), sol(2, 0)])
+    assert sol.structure_factor(1, 0) == pytest.approx(0.5 / sol.axis[0])
     for bad in ((0, 0), (7, 0), (1.5, 0)):
         with pytest.raises(ValueError):
-            sol.gamma_at(*bad)
+            sol.gamma(*bad)
     # shells recomputed by a plain loop over modes
     cont = solve_continuous(0.0, nmax)
     kmax = int(round(math.sqrt(2) * nmax))
@@ -160,7 +160,7 @@ def test_g_zero_and_output(rng):
             if (x, y) != (0, 0):
                 r = math.hypot(x, y)
                 gc = cont.gamma(min(r, nmax)) + 0.0 * (r**4 - min(r, nmax) ** 4)
-                acc[round(r)].append((sol.gamma_at(x, y), gc))
+                acc[round(r)].append((sol.gamma(x, y), gc))
     for k in range(1, nmax + 1):
         gs = np.array(acc[k])
         assert sol.shell_count[k - 1] == len(gs)

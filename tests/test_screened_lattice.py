@@ -96,22 +96,22 @@ def test_bubble_equals_triple_sum(kind, rng):
 def test_solution_satisfies_direct_equation(kind, g):
     nmax = 6
     sol = solve_screened_lattice(g, nmax, kind)
-    assert sol.converged and sol.residual <= 1e-12
-    nx, ny, rhs = direct_rhs(lambda a, b: sol.gamma[a + nmax, b + nmax], g, nmax, kind)
-    G = sol.gamma[nx + nmax, ny + nmax]
+    assert sol.residual <= 1e-12
+    nx, ny, rhs = direct_rhs(lambda a, b: sol.values[a + nmax, b + nmax], g, nmax, kind)
+    G = sol.values[nx + nmax, ny + nmax]
     assert np.max(np.abs(rhs / G - 1)) < 2e-12
     # the returned P is the bubble of the returned Γ
-    np.testing.assert_allclose(sol.P, bubble_lattice(sol.gamma, nmax, kind), rtol=1e-12, atol=1e-12 * sol.P.max())
+    np.testing.assert_allclose(sol.P, bubble_lattice(sol.values, nmax, kind), rtol=1e-12, atol=1e-12 * sol.P.max())
 
 
 @pytest.mark.parametrize("kind", ["box", "disk"])
 def test_symmetry_without_assuming_it(kind):
     sol = solve_screened_lattice(0.1, 7, kind, symmetric=False)
-    G = sol.gamma
+    G = sol.values
     np.testing.assert_allclose(G, G.T, rtol=1e-11, equal_nan=True)  # Γ(nx,ny) = Γ(ny,nx)
     np.testing.assert_allclose(G, G[::-1, :], rtol=1e-11, equal_nan=True)  # Γ(−nx,ny)
     sym = solve_screened_lattice(0.1, 7, kind)
-    np.testing.assert_allclose(G, sym.gamma, rtol=1e-11, equal_nan=True)
+    np.testing.assert_allclose(G, sym.values, rtol=1e-11, equal_nan=True)
 
 
 @pytest.mark.parametrize("kind", ["box", "disk"])
@@ -121,7 +121,7 @@ def test_zero_bubble_is_the_bare_sce(kind):
     for g in (0.0, 0.05, 2.0):
         s0 = solve_screened_lattice(g, 8, kind, screened=False)
         b = solve_lattice(g, 8, kind)
-        np.testing.assert_allclose(s0.gamma, b.gamma, rtol=1e-11, equal_nan=True)
+        np.testing.assert_allclose(s0.values, b.values, rtol=1e-11, equal_nan=True)
         assert np.all(s0.P == 0)
 
 
@@ -135,13 +135,13 @@ def test_screening_lowers_gamma_and_result_fields():
     # shell = harmonic mean of Γ over round(|n|) = k, recomputed here
     n = np.sqrt(sol.nx**2 + sol.ny**2)
     for k in (1, 5, 8):
-        sel = (np.rint(n) == k) & np.isfinite(sol.gamma)
-        assert sol.shell[k - 1] == pytest.approx(1 / np.mean(1 / sol.gamma[sel]), rel=1e-14)
+        sel = (np.rint(n) == k) & np.isfinite(sol.values)
+        assert sol.shell[k - 1] == pytest.approx(1 / np.mean(1 / sol.values[sel]), rel=1e-14)
         assert sol.shell_count[k - 1] == sel.sum()
-    np.testing.assert_array_equal(sol.axis, sol.gamma[9:, 8])
-    assert sol.gamma_at(3, -2) == sol.gamma[11, 6]
+    np.testing.assert_array_equal(sol.axis, sol.values[9:, 8])
+    assert sol.gamma(3, -2) == sol.values[11, 6]
     with pytest.raises(ValueError):
-        sol.gamma_at(9, 0)
+        sol.gamma(9, 0)
 
 
 def test_bad_input_and_convergence_error():

@@ -1,0 +1,68 @@
+"""The input rules every solver of the package applies, one function (and one message) per rule.
+
+* ``check_g``: the coupling g of eq:g definition is a finite real number >= 0.
+* ``check_nmax``: the cut-off n_max is a finite integer >= 1 (an integer-valued float counts) or
+  +∞ (``math.inf``, ``float("inf")``); ``lattice=True`` refuses ∞ (a lattice is finite).
+* ``check_lattice_kind``: a lattice is ``"box"`` (|n_x|, |n_y| <= n_max) or ``"disk"`` (|n| <= n_max).
+* ``check_tol``: a tolerance (max relative residual) lies in (0, 1].
+* ``check_maxiter``: an iteration budget is an integer >= 1.
+
+Each raises ``ValueError`` naming the argument, the rule and the value given.
+"""
+from __future__ import annotations
+
+import math
+import numbers
+
+__all__ = ["LATTICES", "check_g", "check_nmax", "check_lattice_kind", "check_tol", "check_maxiter"]
+
+LATTICES = ("box", "disk")
+
+
+def check_g(g) -> float:
+    """g as a float; ValueError unless it is a finite real number >= 0."""
+    try:
+        v = float(g)
+    except (TypeError, ValueError):
+        v = math.nan
+    if isinstance(g, bool) or not math.isfinite(v) or v < 0:
+        raise ValueError(f"g must be a finite real number >= 0, got {g!r}")
+    return v
+
+
+def check_nmax(nmax, *, lattice=False):
+    """n_max as an ``int``, or ``math.inf``; ValueError unless it is a finite integer >= 1 or
+    (unless ``lattice``) +∞."""
+    ok = False
+    if isinstance(nmax, numbers.Real) and not isinstance(nmax, bool):
+        v = float(nmax)
+        if v == math.inf:
+            ok = not lattice
+            out = math.inf
+        elif math.isfinite(v) and v >= 1 and v == int(v):
+            ok, out = True, int(v)
+    if not ok:
+        rule = "a finite integer >= 1" if lattice else "a finite integer >= 1 or inf"
+        raise ValueError(f"nmax must be {rule}, got {nmax!r}")
+    return out
+
+
+def check_lattice_kind(kind) -> str:
+    """The lattice kind; ValueError unless it is one of ``LATTICES``."""
+    if not isinstance(kind, str) or kind not in LATTICES:
+        raise ValueError(f"lattice must be one of {LATTICES}, got {kind!r}")
+    return kind
+
+
+def check_tol(tol, name="tol") -> float:
+    """A tolerance as a float; ValueError unless it is a real number in (0, 1]."""
+    if isinstance(tol, bool) or not isinstance(tol, numbers.Real) or not 0 < float(tol) <= 1:
+        raise ValueError(f"{name} must be a real number in (0, 1], got {tol!r}")
+    return float(tol)
+
+
+def check_maxiter(maxiter, name="maxiter") -> int:
+    """An iteration budget as an int; ValueError unless it is an integer >= 1."""
+    if isinstance(maxiter, bool) or not isinstance(maxiter, numbers.Integral) or maxiter < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {maxiter!r}")
+    return int(maxiter)

@@ -1,0 +1,131 @@
+r"""The damped (inexact) Newton driver shared by the lattice and the screened solvers.
+
+Every such solver writes its equation as F(x) = 0 with a residual whose max norm is the solver's
+``residual`` (a max relative residual of the solved equation) and a linear solver for the Newton
+correction.  One Newton step is
+
+1. the correction dx from J dx = −F, solved to the relative accuracy η of the forcing term
+   η = min(0.1, max(0.2·tol/res, 0.1·res)) — superlinear early, just enough accuracy at the
+   end (Krylov solvers use it; a direct solve ignores it);
+2. a backtracking line search on the max norm: steps 1, ½, ¼, … >= ``min_step``; the first
+   admissible trial whose residual is smaller than the current one is taken.
+
+The iteration stops when the residual is <= ``tol``; it fails — ``ConvergenceError`` with
+``.residual`` and ``.iterations`` — when ``maxiter`` steps do not reach ``tol``, when no step of
+the line search reduces the residual, or (``max_stall``) after that many consecutive steps that
+do not halve the residual (the round-off floor of the residual has been reached).
+
+``gmres`` is the Krylov solver of the lattice solvers: ``scipy.sparse.linalg.gmres`` with a count
+of the Jacobian–vector products (``benchmarks/bench_gmres.py`` compares it with a hand-written
+restarted GMRES: no faster).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from scipy.sparse.linalg import LinearOperator
+from scipy.sparse.linalg import gmres as _scipy_gmres
+
+from .errors import ConvergenceError
+
+__all__ = ["NewtonResult", "damped_newton", "forcing_term", "gmres"]
+
+
+def forcing_term(tol, res):
+    """η = min(0.1, max(0.2·tol/res, 0.1·res)): the relative accuracy asked of the Newton correction."""
+    return min(0.1, max(0.2 * tol / res, 0.1 * res))
+
+
+def gmres(matvec, b, rtol, restart, max_matvec):
+    """Solve J x = b (x0 = 0) to ||b − J x|| <= rtol·||b|| by restarted GMRES; ``matvec(v)`` is J v.
+
+    At most ``max_matvec`` // ``restart`` restart cycles (at least one).  Returns (x, number of
+    inner iterations, i.e. Jacobian–vector products in the Arnoldi process).
+    """
+    count = [0]
+
+    def callback(_):
+        count[0] += 1
+
+    n = b.size
+    restart = min(restart, n)
+    A = LinearOperator((n, n), matvec=matvec, dtype=float)
+    x, _info = _scipy_gmres(A, b, rtol=rtol, atol=0.0, restart=restart, maxiter=max(1, max_matvec // restart),
+                            callback=callback, callback_type="pr_norm")
+    return x, count[0]
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    """The converged iterate ``x``, its residual vector ``r`` and max norm ``residual``, the solver's
+    ``state`` at ``x`` (whatever ``residual_fn`` returned with it), Newton ``iterations`` and
+    ``linear_iterations`` (the linear solver's count, e.g. Jacobian–vector products)."""
+
+    x: Any
+    r: Any
+    residual: float
+    state: Any
+    iterations: int
+    linear_iterations: int
+
+
+def damped_newton(
+    residual_fn: Callable,
+    x0,
+    linear_step: Callable,
+    *,
+    tol: float,
+    maxiter: int,
+    name: str,
+    update: Callable = lambda x, step, dx: x + step * dx,
+    admissible: Callable | None = None,
+    max_stall: int | None = None,
+    min_step: float = 1e-3,
+) -> NewtonResult:
+    """Damped Newton iteration for F(x) = 0 (module docstring).
+
+    Parameters
+    ----------
+    residual_fn : x -> (r, res, state): the residual vector r, its max norm res, and anything the
+        linear step reuses (state).
+    x0 : start.
+    linear_step : (x, r, state, eta) -> (dx, n_linear): the Newton correction, solved to relative
+        accuracy eta, and the linear solver's iteration count.
+    tol, maxiter : stop at res <= tol; at most maxiter Newton steps.
+    name : how the solve is named in a ``ConvergenceError`` (e.g. ``"solve_lattice(g=0.1, nmax=20)"``).
+    update : (x, step, dx) -> trial iterate (default x + step·dx).
+    admissible : trial -> bool; inadmissible trials (e.g. a Γ <= 0) are not evaluated.
+    max_stall : stop after this many consecutive steps that do not halve the residual (None: never).
+    min_step : smallest line-search step.
+    """
+    x = x0
+    r, res, state = residual_fn(x)
+    it = n_lin = stall = 0
+    msg = ""
+    while res > tol and it < maxiter:
+        it += 1
+        dx, k = linear_step(x, r, state, forcing_term(tol, res))
+        n_lin += k
+        step, found, seen = 1.0, False, False
+        while step >= min_step:
+            trial = update(x, step, dx)
+            if admissible is None or admissible(trial):
+                seen = True
+                rt, rest, stt = residual_fn(trial)
+                if rest < res:
+                    found = True
+                    break
+            step *= 0.5
+        if not found:
+            msg = "no damped Newton step reduces the residual" if seen else "no damped Newton step is admissible"
+            break
+        stall = stall + 1 if rest > 0.5 * res else 0
+        x, r, res, state = trial, rt, rest, stt
+        if max_stall is not None and stall >= max_stall:
+            msg = "stalled at the round-off floor of the residual"
+            break
+    if not res <= tol:
+        raise ConvergenceError(f"{name} missed tol={tol:g}" + (f": {msg}" if msg else ""),
+                               residual=res, iterations=it)
+    return NewtonResult(x, r, res, state, it, n_lin)
