@@ -57,8 +57,8 @@ class Reference:
     def __init__(self, sol, epsrel=1e-11):
         self.s, self.nm, self.g, self.eps = sol, sol.nmax, sol.g, epsrel
         self.fin = math.isfinite(sol.nmax)
-        if sol._cut is not None:  # the nodes of the interpolants (n units)
-            x = sol._cut["grid"].x
+        if hasattr(sol, "disc"):  # the nodes of the interpolants (n units)
+            x = sol.disc.x
             self.nodes_p = np.sort(x[:-1] * sol.nmax)
             self.nodes_g = np.sort(x * sol.nmax)
         else:
@@ -149,7 +149,7 @@ def sample_points(nmax, quick=False):
 
 
 def run(g, nmax, quick=False, selfconv=True):
-    from sce.screened_continuous import solve_screened_continuous
+    from sce.screened import solve_screened_continuous
 
     t = time.perf_counter()
     kw = {} if math.isfinite(nmax) else {"n_range": (0.1, 10.0)}

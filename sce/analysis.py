@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import check_g, check_nmax
+
 __all__ = ["Fit", "fit_cubic_quartic", "crossover", "heuristic_A", "regime", "REGIMES"]
 
 REGIMES = ("linear", "intermediate", "nonlinear")
@@ -84,12 +86,8 @@ def regime(g, nmax):
     condition for the perturbation theory of sec:linear theory (small parameter 1/g²),
     which does not involve n_max.
     """
-    g = float(g)
-    nmax = float(nmax)
-    if not math.isfinite(g) or g < 0:
-        raise ValueError(f"g must be finite and >= 0, got {g!r}")
-    if math.isnan(nmax) or nmax < 1:
-        raise ValueError(f"nmax must be >= 1 (or inf), got {nmax!r}")
+    g = check_g(g)
+    nmax = float(check_nmax(nmax))
     if g >= 1:
         return "linear"
     if g <= 2 / nmax:

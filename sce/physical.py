@@ -37,7 +37,6 @@ n_max <= 2) linear wins — the rule of :func:`sce.analysis.regime`, used here.
 """
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -45,11 +44,12 @@ from typing import Any, Mapping
 import numpy as np
 
 from .analysis import regime
+from .checks import check_nmax
 
 #: Boltzmann constant, J/K (exact since the 2019 SI redefinition).
 K_B = 1.380649e-23
 
-#: Options that make a solve "physical"; --g is the lead's and conflicts with all of them.
+#: Options that make a solve "physical"; g conflicts with all of them (they determine it).
 PHYSICAL_OPTIONS = ("material", "E", "h", "nu", "kappa", "T", "L", "a", "alpha")
 
 #: name -> (unit, description); the order is the order of outputs.
@@ -400,15 +400,13 @@ def _check_nu(value) -> float:
 
 
 def _check_nmax(value) -> int | float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"--nmax must be an integer >= 1 or inf, got {value!r}") from None
-    if v == math.inf:
-        return math.inf
-    if not math.isfinite(v) or v < 1 or v != int(v):
-        raise ValueError(f"--nmax must be an integer >= 1 or inf, got {value!r}")
-    return int(v)
+    """n_max given as a number or as text (``"inf"`` included), by ``sce.checks.check_nmax``."""
+    if isinstance(value, str):
+        try:
+            value = float(value)
+        except ValueError:
+            pass
+    return check_nmax(value)
 
 
 def make_sheet(material: str | None = None, *, E=None, h=None, nu=None, kappa=None, T=None,
@@ -482,48 +480,33 @@ def make_sheet(material: str | None = None, *, E=None, h=None, nu=None, kappa=No
 
 
 # ----------------------------------------------------------------------------------------------
-# CLI helpers for sce.solve (owned by the lead)
+# A sheet from the options of a solve
 # ----------------------------------------------------------------------------------------------
-def add_physical_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--material NAME|list`` and ``--E --h --nu --kappa --T --L --a --alpha`` (SI units).
+def sheet_from_options(g=None, nmax=None, material=None, **values) -> Sheet | None:
+    """The :class:`Sheet` that ``material`` and the SI ``values`` (E, h, nu, kappa, T, L, a, alpha;
+    None = not given) describe, or None when none of them is given.
 
-    Values are kept as strings (default None) and parsed by :func:`sheet_from_args`, so a bad
-    number gives the same one-line ValueError as any other physical-input error.
+    ``g`` given with any physical option is an error (they determine g); ``nmax`` with a material
+    overrides floor(L/(2a)); ``nmax`` with ``a`` is an error.  ``material="list"`` is not a sheet
+    (the caller prints :func:`list_materials`).  Raises ValueError with a one-line message naming
+    what is wrong.
     """
-    grp = parser.add_argument_group("physical units (SI; set g and nmax from a material)")
-    grp.add_argument("--material", metavar="NAME", default=None,
-                     help=f"preset: {', '.join(MATERIALS)}; 'list' lists them with the paper's "
-                          "sentences")
-    for k, (unit, desc) in QUANTITIES.items():
-        grp.add_argument(f"--{k}", metavar=unit.replace(" ", "") if unit != "1" else "X",
-                         default=None, help=f"{desc} [{unit}]")
-
-
-def sheet_from_args(args: argparse.Namespace) -> Sheet | None:
-    """The :class:`Sheet` the parsed options describe, or None when no physical option is given.
-
-    Expects the lead's ``args.g`` and ``args.nmax`` to default to None (so that "given" can be
-    told from "default"). ``--g`` with any physical option is an error; ``--nmax`` with a
-    material overrides floor(L/(2a)); ``--nmax`` with ``--a`` is an error. ``--material list``
-    is not a sheet: the caller prints :func:`list_materials` (this function raises if asked).
-    Raises ValueError with a one-line message naming what is wrong.
-    """
-    given = [k for k in PHYSICAL_OPTIONS if getattr(args, k, None) is not None]
+    unknown = set(values) - set(PHYSICAL_OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown physical parameters: {', '.join(sorted(unknown))}")
+    given = [k for k in PHYSICAL_OPTIONS if (material if k == "material" else values.get(k)) is not None]
     if not given:
         return None
-    if getattr(args, "g", None) is not None:
+    if g is not None:
         raise ValueError(f"--g cannot be combined with physical parameters "
                          f"({', '.join('--' + k for k in given)}): they determine g")
-    material = getattr(args, "material", None)
     if material is not None and str(material).strip().lower() == "list":
         raise ValueError("--material list is a listing, not a sheet: print list_materials()")
-    kw = {k: getattr(args, k) for k in PHYSICAL_OPTIONS if k != "material"}
-    return make_sheet(material, nmax=getattr(args, "nmax", None), **kw)
+    return make_sheet(material, nmax=nmax, **{k: values.get(k) for k in PHYSICAL_OPTIONS if k != "material"})
 
 
 __all__ = [
     "K_B", "MATERIALS", "Material", "Sheet", "QUANTITIES", "PHYSICAL_OPTIONS",
     "bending_rigidity", "g_from_kappa", "g_from_plate", "nmax_from_lattice", "regime",
-    "material_names", "get_material", "list_materials", "make_sheet",
-    "add_physical_arguments", "sheet_from_args",
+    "material_names", "get_material", "list_materials", "make_sheet", "sheet_from_options",
 ]

@@ -7,54 +7,58 @@ Example::
     python -m sce.solve --g 0.5 --nmax 20 --plot gamma.png
 
 Bad input ends with a one-line message on stderr and exit status 2.
+
+The same from Python: ``run(g=0.1, nmax=20)`` returns a ``SolveResult`` whose ``data`` is the JSON
+object, ``json()`` and ``table()`` the two printed forms; ``main(argv)`` is the argparse layer.
 """
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
 from . import __version__
 from .analysis import fit_cubic_quartic, heuristic_A, regime
-from .continuous import GAMMA_C, solve_continuous
+from .checks import check_g, check_lattice_kind, check_nmax
+from .cli_util import ArgumentParser, dumps
+from .continuous import GAMMA_C, ContinuousSolution, solve_continuous
 from .errors import ConvergenceError
-from .physical import add_physical_arguments, list_materials, sheet_from_args
+from .lattice import solve_lattice
+from .physical import MATERIALS, QUANTITIES, Sheet, list_materials, sheet_from_options
+from .screened import solve_screened_continuous, solve_screened_lattice
+
+__all__ = ["SolveResult", "run", "main", "build_parser", "default_n", "DISCRETE_DEFAULT_MAX", "THEORIES"]
 
 PROG = "sce-solve"
 #: the discrete solve runs by default up to this n_max (n_max = 256 takes tens of seconds)
 DISCRETE_DEFAULT_MAX = 256
+#: --theory: the paper's SCE, the screened theory (SCSA), or both side by side
+THEORIES = ("sce", "scsa", "both")
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2 — never a usage dump or traceback
-        self.exit(2, f"{self.prog}: error: {message}\n")
+def _checked(check, text):
+    """An argparse type from a rule of ``sce.checks``: the text as a number, then the rule."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = text
+    try:
+        return check(value)
+    except ValueError as e:  # the rule's message, naming the text as typed
+        raise argparse.ArgumentTypeError(f"{str(e).rsplit(', got ', 1)[0]}, got {text!r}") from None
 
 
 def _nmax_arg(text):
     t = text.strip().lower()
-    if t in ("inf", "infinity", "∞"):
-        return math.inf
-    try:
-        v = int(t)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"n_max must be a positive integer or 'inf', got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"n_max must be >= 1, got {v}")
-    return v
+    return _checked(check_nmax, "inf" if t in ("inf", "infinity", "∞") else t)
 
 
 def _g_arg(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"g must be a number, got {text!r}") from None
-    if not math.isfinite(v) or v < 0:
-        raise argparse.ArgumentTypeError(f"g must be finite and >= 0, got {text!r}")
-    return v
+    return _checked(check_g, text)
 
 
 def _n_list(text):
@@ -74,7 +78,7 @@ def _n_list(text):
 
 
 def build_parser():
-    p = _Parser(
+    p = ArgumentParser(
         prog=PROG,
         description=(
             "Solve the self-consistent expansion (SCE) of a thermally driven elastic sheet for the effective "
@@ -100,7 +104,7 @@ def build_parser():
                    help=f"solve the discrete lattice SCE even for n_max > {DISCRETE_DEFAULT_MAX} "
                         f"(it runs by default for n_max <= {DISCRETE_DEFAULT_MAX})")
     d.add_argument("--no-discrete", dest="discrete", action="store_false", help="skip the discrete lattice solve")
-    p.add_argument("--theory", choices=("sce", "scsa", "both"), default="sce",
+    p.add_argument("--theory", choices=THEORIES, default="sce",
                    help="'sce' (default): the paper's first-order self-consistent expansion; 'scsa': the screened "
                         "theory, where the bare vertex 1/|m|^4 becomes 1/(|m|^4 + P(m)) with the bubble P (beyond the "
                         "paper; see sce.screened); 'both': side by side. The SCSA continuum solve takes ~10 s")
@@ -108,7 +112,13 @@ def build_parser():
     p.add_argument("--plot", metavar="FILE.png",
                    help="draw Γ/n³ and the structure factor 1/(2Γ) on log axes with n^-3 and n^-4 guides")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    add_physical_arguments(p)
+    grp = p.add_argument_group("physical units (SI; set g and nmax from a material)")
+    grp.add_argument("--material", metavar="NAME", default=None,
+                     help=f"preset: {', '.join(MATERIALS)}; 'list' lists them with the paper's sentences")
+    # values stay strings (default None): sce.physical parses them, with its one-line messages
+    for k, (unit, desc) in QUANTITIES.items():
+        grp.add_argument(f"--{k}", metavar=unit.replace(" ", "") if unit != "1" else "X",
+                         default=None, help=f"{desc} [{unit}]")
     return p
 
 
@@ -122,7 +132,8 @@ def _check_plot_path(path):
         raise ValueError(f"cannot write --plot {path!r}: permission denied")
 
 
-def _default_n(nmax):
+def default_n(nmax):
+    """The n printed by default (``--n`` help)."""
     if math.isfinite(nmax):
         if nmax <= 64:
             return [float(k) for k in range(1, int(nmax) + 1)]
@@ -130,16 +141,53 @@ def _default_n(nmax):
     return [float(m * 10**e) for e in range(3) for m in (1, 2, 5)] + [1000.0]
 
 
-def compute(args):
-    """Everything the CLI prints, as the JSON-ready dict (keys are stable; new ones are only added)."""
-    sheet = sheet_from_args(args)
+@dataclass(frozen=True)
+class SolveResult:
+    """What a solve prints: ``data`` is the JSON object (keys are stable; new ones are only added),
+    ``continuous`` the continuous solution, ``sheet`` the physical sheet (or None)."""
+
+    data: dict
+    continuous: ContinuousSolution
+    sheet: Sheet | None = None
+
+    def json(self) -> str:
+        """The ``--json`` output (strict JSON)."""
+        return dumps(self.data, indent=1)
+
+    def table(self) -> str:
+        """The text table."""
+        return format_table(self.data, self.sheet)
+
+
+def run(g=None, nmax=None, *, n=None, lattice="box", discrete=None, theory="sce", material=None, **physical):
+    """Solve the SCE (and, with ``theory``, the SCSA) as ``python -m sce.solve`` does; returns a
+    ``SolveResult``.
+
+    g, nmax : the coupling and cut-off (``sce.checks``; nmax default 20, ``math.inf`` allowed), or
+        None when ``material`` / the SI ``physical`` values (E, h, nu, kappa, T, L, a, alpha, as in
+        ``sce.physical.make_sheet``) give them.
+    n : the mode numbers printed (positive reals <= n_max; default ``default_n(nmax)``).
+    lattice : "box" or "disk", the lattice of the discrete solve (eq:disc integ eq).
+    discrete : run the discrete solve (default: for n_max <= DISCRETE_DEFAULT_MAX).
+    theory : "sce", "scsa" or "both".
+    ValueError for bad input, ``sce.ConvergenceError`` if a solver misses its tolerance.
+    """
+    sheet = sheet_from_options(g, nmax, material, **physical)
     if sheet is not None:
         g, nmax = sheet.g, sheet.nmax
     else:
-        if args.g is None:
+        if g is None:
             raise ValueError("--g is required (the coupling g >= 0), or give a --material / physical parameters")
-        g, nmax = args.g, (20 if args.nmax is None else args.nmax)
-    n = args.n or _default_n(nmax)
+        g, nmax = check_g(g), (20 if nmax is None else check_nmax(nmax))
+    check_lattice_kind(lattice)
+    if theory not in THEORIES:
+        raise ValueError(f"theory must be one of {THEORIES}, got {theory!r}")
+    if n is None:
+        n = default_n(nmax)
+    else:
+        n = [float(v) for v in np.atleast_1d(np.asarray(n, dtype=float))]
+        if not n or not all(math.isfinite(v) and v > 0 for v in n):
+            raise ValueError("every n must be positive and finite")
     if math.isfinite(nmax) and max(n) > nmax:
         raise ValueError(f"--n values must not exceed n_max = {nmax}, got {max(n):g}")
     sol = solve_continuous(g, nmax)
@@ -167,7 +215,7 @@ def compute(args):
         "fit": fit_d,
         "fit_points": fit_note,
         "heuristic": {"A": hA, "n_c": hnc},
-        "continuous": {"residual": sol.residual, "iterations": sol.iterations, "converged": sol.converged},
+        "continuous": {"residual": sol.residual, "iterations": sol.iterations, "converged": True},
         "version": __version__,
         "modes": [
             {"n": float(nn), "gamma_continuous": float(gg), "structure_factor": float(0.5 / gg),
@@ -175,75 +223,74 @@ def compute(args):
             for nn, gg, le in zip(n_arr, np.atleast_1d(gam), np.atleast_1d(sol.local_exponent(n_arr)))
         ],
     }
-    disc = _discrete(args, g, nmax, sol)
-    out["lattice"] = disc["lattice"]
-    out["discrete_note"] = disc["note"]
-    out["fit_discrete"] = disc["fit"]
-    if disc["solution"] is not None:
-        ls = disc["solution"]
-        out["discrete"] = {"residual": ls.residual, "iterations": ls.iterations, "converged": ls.converged}
-    for m in out["modes"]:
-        k = m["n"]
-        on = disc["solution"] is not None and float(k).is_integer() and 1 <= k <= nmax
-        m["gamma_discrete_axis"] = float(disc["solution"].axis[int(k) - 1]) if on else None
-        m["gamma_discrete_shell"] = float(disc["solution"].shell[int(k) - 1]) if on else None
-        # like for like: the harmonic mean of the continuous Γ(|n|) over the same shell modes
-        m["shell_discrete_over_continuous"] = float(disc["solution"].ratio_continuous[int(k) - 1]) if on else None
-    out["theory"] = args.theory
-    if args.theory != "sce":
-        _add_scsa(out, args, g, nmax, n_arr, disc["solution"] is not None)
+    ls = _discrete(out, g, nmax, lattice, discrete, sol)
+    # like for like: shell/cont is the harmonic mean of the continuous Γ(|n|) over the same shell modes
+    _lattice_columns(out["modes"], ls, nmax, {"gamma_discrete_axis": "axis", "gamma_discrete_shell": "shell",
+                                              "shell_discrete_over_continuous": "ratio_continuous"})
+    out["theory"] = theory
+    if theory != "sce":
+        _add_scsa(out, g, nmax, lattice, n_arr, ls is not None)
     if sheet is not None:
         out["physical"] = sheet.to_json(n_arr, np.atleast_1d(gam))
-        out["_sheet"] = sheet
-    return out, sol
+    return SolveResult(out, sol, sheet)
 
 
-def _discrete(args, g, nmax, sol):
-    """The discrete lattice solve, if it runs: by default for n_max <= DISCRETE_DEFAULT_MAX."""
+def _lattice_columns(modes, lat, nmax, columns):
+    """Per mode, the lattice solution's per-shell values at integer n <= n_max (None elsewhere or
+    without ``lat``): ``columns`` maps a JSON key to the solution's attribute."""
+    for m in modes:
+        k = m["n"]
+        on = lat is not None and float(k).is_integer() and 1 <= k <= nmax
+        for key, attr in columns.items():
+            m[key] = float(getattr(lat, attr)[int(k) - 1]) if on else None
+
+
+def _discrete(out, g, nmax, lattice, discrete, sol):
+    """The discrete lattice solve, if it runs (by default for n_max <= DISCRETE_DEFAULT_MAX): adds
+    ``lattice``, ``discrete_note``, ``fit_discrete`` (and ``discrete``) to ``out``; returns the
+    solution or None."""
+    ls = None
     if not math.isfinite(nmax):
-        return {"lattice": None, "note": "n_max = inf: no lattice, no discrete solve", "fit": None, "solution": None}
-    run = args.discrete if args.discrete is not None else nmax <= DISCRETE_DEFAULT_MAX
-    if not run:
-        note = ("discrete solve skipped (--no-discrete)" if args.discrete is False else
+        kind, note, fit = None, "n_max = inf: no lattice, no discrete solve", None
+    elif not (discrete if discrete is not None else nmax <= DISCRETE_DEFAULT_MAX):
+        kind, fit = lattice, None
+        note = ("discrete solve skipped (--no-discrete)" if discrete is False else
                 f"discrete solve skipped: n_max > {DISCRETE_DEFAULT_MAX}; --discrete runs it")
-        return {"lattice": args.lattice, "note": note, "fit": None, "solution": None}
-    from .lattice import solve_lattice
+    else:
+        ls = solve_lattice(g, int(nmax), lattice, continuous=sol)
+        k = np.arange(1, int(nmax) + 1, dtype=float)
+        kind = lattice
+        fit = fit_cubic_quartic(k, ls.shell).as_dict() if nmax >= 2 else {"C": None, "A": None, "n_c": None}
+        note = (f"discrete SCE (eq:disc integ eq) on the {lattice} lattice: residual {ls.residual:.1e}, "
+                f"{ls.iterations} Newton iterations, {ls.elapsed:.2f} s")
+    out["lattice"], out["discrete_note"], out["fit_discrete"] = kind, note, fit
+    if ls is not None:
+        out["discrete"] = {"residual": ls.residual, "iterations": ls.iterations, "converged": True}
+    return ls
 
-    ls = solve_lattice(g, int(nmax), args.lattice, continuous=sol)
-    k = np.arange(1, int(nmax) + 1, dtype=float)
-    fit = fit_cubic_quartic(k, ls.shell).as_dict() if nmax >= 2 else {"C": None, "A": None, "n_c": None}
-    note = (f"discrete SCE (eq:disc integ eq) on the {args.lattice} lattice: residual {ls.residual:.1e}, "
-            f"{ls.iterations} Newton iterations, {ls.elapsed:.2f} s")
-    return {"lattice": args.lattice, "note": note, "fit": fit, "solution": ls}
 
-
-def _add_scsa(out, args, g, nmax, n_arr, with_lattice):
+def _add_scsa(out, g, nmax, lattice, n_arr, with_lattice):
     """The screened theory's values beside the SCE's keys (``gamma_scsa_*``)."""
-    from .screened import solve_screened_continuous, solve_screened_lattice
-
     if not math.isfinite(nmax) and g == 0:
         raise ValueError("the screened theory has no solution for g = 0 without a cut-off (the bubble diverges)")
     lo, hi = float(n_arr.min()), float(n_arr.max())
     if hi <= lo:
         lo, hi = lo / 2, hi * 2
-    cont = solve_screened_continuous(g, float(nmax), n_range=(lo, hi))
-    gc = np.atleast_1d(cont.gamma(n_arr))
-    lat = solve_screened_lattice(g, int(nmax), args.lattice) if with_lattice else None
+    cont = solve_screened_continuous(g, nmax, n_range=(lo, hi))
+    lat = solve_screened_lattice(g, int(nmax), lattice) if with_lattice else None
     out["scsa"] = {"continuous_residual": float(cont.residual),
                    "discrete_residual": None if lat is None else float(lat.residual)}
-    for m, v in zip(out["modes"], gc):
+    for m, v in zip(out["modes"], np.atleast_1d(cont.gamma(n_arr))):
         m["gamma_scsa_continuous"] = float(v)
-        k = m["n"]
-        on = lat is not None and float(k).is_integer() and 1 <= k <= nmax
-        m["gamma_scsa_discrete_axis"] = float(lat.axis[int(k) - 1]) if on else None
-        m["gamma_scsa_discrete_shell"] = float(lat.shell[int(k) - 1]) if on else None
+    _lattice_columns(out["modes"], lat, nmax, {"gamma_scsa_discrete_axis": "axis", "gamma_scsa_discrete_shell": "shell"})
 
 
 def _fmt(v, spec=".6g"):
     return "n/a" if v is None else (f"{v:{spec}}" if isinstance(v, float) and math.isfinite(v) else str(v))
 
 
-def format_table(out):
+def format_table(out, sheet=None):
+    """The text table of a ``run`` result's JSON object (``sheet``: its physical sheet, or None)."""
     nm = out["nmax"]
     lines = [
         f"# sce {out['version']}: continuous SCE (eq:cont integ eq), bar units; <ξ_n ξ_-n> = 1/(2Γ)",
@@ -290,7 +337,6 @@ def format_table(out):
         return "\n".join(lines)
     lines.append(f"{'n':>10} {'Gamma_cont':>16} {'1/(2Gamma)':>14} {'dlnG/dlnn':>10}"
                  + (f" {'Gamma_shell':>16} {'Gamma_axis':>16} {'shell/cont':>10}" if disc else ""))
-    sheet = out.get("_sheet")
     if sheet is not None:
         lines[1:1] = ["# " + line for line in sheet.summary()]
         n = np.array([m["n"] for m in out["modes"]])
@@ -309,7 +355,9 @@ def format_table(out):
     return "\n".join(lines)
 
 
-def plot(out, sol, path):
+def plot(result, path):
+    """Γ/n³ and 1/(2Γ) of a ``run`` result on log axes, with n⁻³ and n⁻⁴ guides, to a PNG file."""
+    out, sol = result.data, result.continuous
     import matplotlib
 
     matplotlib.use("Agg")
@@ -347,6 +395,7 @@ def _emit(text):
 
 
 def main(argv=None):
+    """``python -m sce.solve`` / ``sce-solve``: parse ``argv``, ``run``, print; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.material is not None and args.material.strip().lower() == "list":
@@ -355,16 +404,15 @@ def main(argv=None):
     try:
         if args.plot:
             _check_plot_path(args.plot)
-        out, sol = compute(args)
+        result = run(args.g, args.nmax, n=args.n, lattice=args.lattice, discrete=args.discrete, theory=args.theory,
+                     material=args.material, **{k: getattr(args, k) for k in QUANTITIES})
         if args.plot:
-            plot(out, sol, args.plot)
+            plot(result, args.plot)
     except (ValueError, OSError) as e:
         parser.exit(2, f"{PROG}: error: {e}\n")
     except ConvergenceError as e:
         parser.exit(1, f"{PROG}: solver did not converge: {e}\n")
-    text = (json.dumps({k: v for k, v in out.items() if not k.startswith("_")}, indent=1, allow_nan=False)
-            if args.json else format_table(out))
-    _emit(text)
+    _emit(result.json() if args.json else result.table())
     return 0
 
 

@@ -250,15 +250,20 @@ def test_list_materials():
 # CLI helpers and bad input
 # ---------------------------------------------------------------------------------------------
 def parser():
+    """--g and --nmax as the CLI's, but unparsed (so the sheet's own rules are tested), and the
+    physical options of the CLI."""
     p = argparse.ArgumentParser()
-    p.add_argument("--g", type=float, default=None)  # as the lead's parser: default None
+    p.add_argument("--g", type=float, default=None)
     p.add_argument("--nmax", default=None)
-    ph.add_physical_arguments(p)
+    p.add_argument("--material", default=None)
+    for k in ph.QUANTITIES:
+        p.add_argument(f"--{k}", default=None)
     return p
 
 
 def args(*argv):
-    return ph.sheet_from_args(parser().parse_args(list(argv)))
+    a = parser().parse_args(list(argv))
+    return ph.sheet_from_options(a.g, a.nmax, a.material, **{k: getattr(a, k) for k in ph.QUANTITIES})
 
 
 def test_cli_helpers():
@@ -296,8 +301,8 @@ BAD = [
     (("--material", "aluminium", "--nu", "0.6"), r"--nu .* \(-1, 0.5\]"),
     (("--material", "aluminium", "--nu", "-1"), r"--nu .* \(-1, 0.5\]"),
     (("--material", "aluminium", "--nu", "nan"), r"--nu .* \(-1, 0.5\]"),
-    (("--material", "graphene", "--nmax", "0"), "--nmax must be an integer"),
-    (("--material", "graphene", "--nmax", "2.5"), "--nmax must be an integer"),
+    (("--material", "graphene", "--nmax", "0"), "nmax must be a finite integer"),
+    (("--material", "graphene", "--nmax", "2.5"), "nmax must be a finite integer"),
     (("--material", "graphene", "--a", "1e-10", "--nmax", "5"), "--a or --nmax, not both"),
     (("--E", "1e9", "--h", "1e-6", "--kappa", "1e-10", "--nu", "0.3", "--T", "300", "--L", "1",
       "--a", "1e-6"), "--kappa or --nu, not both"),

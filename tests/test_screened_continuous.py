@@ -9,7 +9,8 @@ from scipy.integrate import quad
 
 from sce.continuous import solve_continuous
 from sce.errors import ConvergenceError
-from sce.screened_continuous import ETA_SCSA, _CutDisc, solve_screened_continuous
+from sce.screened import ETA_SCSA, solve_screened_continuous
+from sce.screened_continuum_finite import _CutDisc
 from benchmarks.scsa_continuum_accuracy import _graded
 
 
@@ -34,8 +35,8 @@ class _Ref:
     def __init__(self, sol, eps=1e-11, outer_nodes=True):
         self.s, self.nm, self.eps, self.outer_nodes = sol, sol.nmax, eps, outer_nodes
         self.fin = math.isfinite(sol.nmax)
-        if sol._cut is not None:
-            x = sol._cut["grid"].x
+        if hasattr(sol, "disc"):
+            x = sol.disc.x
             self.np_, self.ng = np.sort(x[:-1] * sol.nmax), np.sort(x * sol.nmax)
         else:
             self.np_ = self.ng = np.asarray(sol.n)
@@ -216,9 +217,11 @@ def test_bubble_by_independent_quadrature(sol8, p):
 def test_bubble_at_the_edge(sol8):
     """Within d_min of 2 n_max (beyond the last node) P comes from ln(P/ε^{7/2}) extrapolated to
     the edge: against the quadrature of P's equation at those p, and P(2 n_max) = 0."""
-    c = sol8._cut
+    d = sol8.disc
+    b = np.zeros(d.nr)
+    b[:d.ny] = np.exp(-sol8.ly[:d.ny])
     p = 16 * (1 - np.array([3e-6, 1e-6, 1e-7]) / 2)
-    direct = c["grid"].bubble_direct(p / 8, c["b"]) * p**4
+    direct = d.bubble_direct(p / 8, b) * p**4
     assert np.max(np.abs(sol8.bubble(p) / direct - 1)) < 5e-9
     assert sol8.bubble(16.0) == 0.0 and sol8.bubble_full(20.0) == 0.0
 
