@@ -15,17 +15,17 @@ The iteration stops when the residual is <= ``tol``; it fails — ``ConvergenceE
 the line search reduces the residual, or (``max_stall``) after that many consecutive steps that
 do not halve the residual (the round-off floor of the residual has been reached).
 
-``gmres`` is the Krylov solver of the lattice solvers: ``scipy.sparse.linalg.gmres`` with a count
-of the Jacobian–vector products (``benchmarks/bench_gmres.py`` compares it with a hand-written
-restarted GMRES: no faster).
+``gmres`` is the Krylov solver of the lattice solvers, a restarted GMRES that counts the
+Jacobian–vector products (``benchmarks/bench_gmres.py`` times it against ``scipy.sparse.linalg.gmres``
+inside the lattice solve, BLAS threads pinned to one).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from scipy.sparse.linalg import LinearOperator
-from scipy.sparse.linalg import gmres as _scipy_gmres
+import numpy as np
 
 from .errors import ConvergenceError
 
@@ -37,23 +37,56 @@ def forcing_term(tol, res):
     return min(0.1, max(0.2 * tol / res, 0.1 * res))
 
 
+def _dot_rows(V, w):
+    """V @ w by numpy reductions, not BLAS: BLAS threads busy-wait when the cores are shared, and
+    these level-1/2 products on long vectors are then slower than plain reductions."""
+    return np.array([np.sum(v * w) for v in V])
+
+
 def gmres(matvec, b, rtol, restart, max_matvec):
-    """Solve J x = b (x0 = 0) to ||b − J x|| <= rtol·||b|| by restarted GMRES; ``matvec(v)`` is J v.
+    """Solve J x = b (x0 = 0) to ||b − J x|| <= rtol·||b|| (2-norm, by the Arnoldi estimate) by
+    restarted GMRES, classical Gram–Schmidt applied twice; ``matvec(v)`` is J v.
 
-    At most ``max_matvec`` // ``restart`` restart cycles (at least one).  Returns (x, number of
-    inner iterations, i.e. Jacobian–vector products in the Arnoldi process).
+    Restart length min(``restart``, size of b); at most ``max_matvec`` products in total.
+    Returns (x, number of Jacobian–vector products).
     """
-    count = [0]
-
-    def callback(_):
-        count[0] += 1
-
-    n = b.size
-    restart = min(restart, n)
-    A = LinearOperator((n, n), matvec=matvec, dtype=float)
-    x, _info = _scipy_gmres(A, b, rtol=rtol, atol=0.0, restart=restart, maxiter=max(1, max_matvec // restart),
-                            callback=callback, callback_type="pr_norm")
-    return x, count[0]
+    restart = min(restart, b.size)
+    beta0 = math.sqrt(np.sum(b * b))
+    x = np.zeros_like(b)
+    if beta0 == 0.0:
+        return x, 0
+    r = b.copy()
+    beta = beta0
+    nmv = 0
+    while nmv < max_matvec:
+        V = [r / beta]
+        H = np.zeros((restart + 1, restart))
+        y = np.zeros(0)
+        for k in range(restart):
+            w = matvec(V[k])
+            nmv += 1
+            h = _dot_rows(V, w)
+            w = w - sum(hi * v for hi, v in zip(h, V))
+            h2 = _dot_rows(V, w)
+            w = w - sum(hi * v for hi, v in zip(h2, V))
+            H[: k + 1, k] = h + h2
+            H[k + 1, k] = math.sqrt(np.sum(w * w))
+            e1 = np.zeros(k + 2)
+            e1[0] = beta
+            y, *_ = np.linalg.lstsq(H[: k + 2, : k + 1], e1, rcond=None)
+            est = np.sqrt(np.sum((e1 - H[: k + 2, : k + 1] @ y) ** 2))
+            if est <= rtol * beta0 or H[k + 1, k] <= 1e-300 or nmv >= max_matvec:
+                break
+            V.append(w / H[k + 1, k])
+        x = x + sum(yi * v for yi, v in zip(y, V))
+        if est <= rtol * beta0 or nmv >= max_matvec:
+            break
+        r = b - matvec(x)
+        nmv += 1
+        beta = math.sqrt(np.sum(r * r))
+        if beta <= rtol * beta0:
+            break
+    return x, nmv
 
 
 @dataclass(frozen=True)
