@@ -1,6 +1,6 @@
 """Time one continuous SCE solve (eq:cont integ eq) across γ = g·n_max and for n_max = ∞.
 
-Goal (issue 2): <= 20 ms per solve for any γ in [0, 1e6] and n_max = ∞.  Prints medians over
+Goal: <= 20 ms per solve for any γ in [0, 1e6] and n_max = ∞.  Prints medians over
 repeats, the first ("cold") call of the process separately — it builds the universal trajectory
 once — and the accuracy against the mpmath (dps=30) path at a few n.
 

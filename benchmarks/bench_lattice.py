@@ -6,7 +6,7 @@ Each n_max runs in a fresh subprocess so its peak memory is its own:
   peak_tm = tracemalloc peak of one cold call (caches cleared; numpy/scipy allocations), untimed;
   maxrss  = the subprocess's peak resident set (interpreter + libraries included).
 The last column, warm / (N log N) relative to the first row, shows the O(N log N) growth
-(N = number of modes).  Goals (issue 3): n_max = 20 <= 0.1 s, 128 <= 10 s, 512 <= 5 min within 4 GiB.
+(N = number of modes).  Goals: n_max = 20 <= 0.1 s, 128 <= 10 s, 512 <= 5 min within 4 GiB.
 
     python benchmarks/bench_lattice.py                      # 16 20 32 64 128 256 512, g = 0.1, box
     python benchmarks/bench_lattice.py --nmax 16 32 64 --g 0 --lattice disk

@@ -23,9 +23,9 @@ At γ = γ_c the fixed point itself is the solution, Γ = √(π/2) n³ exactly.
 The manifold is computed once (cached): a power series in z = ±e^{λτ} near y*, then
 Taylor-series steps in τ (order ~30, error-controlled), then, once Y is large, the
 asymptotic form Y = u + (3π/8)/u, u = c e^τ, whose neglected terms are O(u⁻⁴).
-A solve is a one-dimensional Newton root find for the shift; it costs microseconds
-and is equally accurate for every g and n_max (the scalings Γ(n) = n_max³ G(n/n_max; γ)
-for finite n_max, Γ(n) = g⁻³ G̃(g n) for n_max = ∞, are built in).
+A solve is a one-dimensional Newton root find for the shift (docs/numerics.md, "Continuous
+equation"); its cost and accuracy are the same for every g and n_max (the scalings
+Γ(n) = n_max³ G(n/n_max; γ) for finite n_max, Γ(n) = g⁻³ G̃(g n) for n_max = ∞, are built in).
 
 Every solve re-evaluates the *integral* equation on a grid of nodes with composite
 Gauss–Legendre quadrature (independent of the ODE) and reports that residual; if it
@@ -298,6 +298,16 @@ def _float_arrays(sign, order=30, rtol=1e-16):
     return b, starts, coef, series
 
 
+def _series_vec(series, lam, z):
+    """Y and dY/dτ from the manifold's power series at z = ±e^{λτ} (array), by Horner's rule."""
+    ys = np.zeros_like(z)
+    ds = np.zeros_like(z)
+    for k in range(len(series) - 1, -1, -1):
+        ys = ys * z + series[k]
+        ds = ds * z + k * lam * series[k]
+    return ys, ds
+
+
 def _eval_branch_vec(sign, tau, order=30, rtol=1e-16):
     """Vectorised Y(τ), dY/dτ on one branch (float64)."""
     b, starts, coef, series = _float_arrays(sign, order, rtol)
@@ -307,13 +317,7 @@ def _eval_branch_vec(sign, tau, order=30, rtol=1e-16):
     lam = b.lam
     m_ser = tau <= b.tau_a
     if np.any(m_ser):
-        z = sign * np.exp(lam * tau[m_ser])
-        ys = np.zeros_like(z)
-        ds = np.zeros_like(z)
-        for k in range(len(series) - 1, -1, -1):
-            ys = ys * z + series[k]
-            ds = ds * z + k * lam * series[k]
-        y[m_ser], dy[m_ser] = ys, ds
+        y[m_ser], dy[m_ser] = _series_vec(series, lam, sign * np.exp(lam * tau[m_ser]))
     m_asy = tau >= b.tau_b
     if np.any(m_asy):
         if sign < 0:
@@ -402,13 +406,7 @@ class ContinuousSolution(Solution):
             y = np.empty_like(t)
             dy = np.empty_like(t)
             m = tau <= b.tau_a
-            z = self._z0 * np.exp(lam * t[m])
-            ys = np.zeros_like(z)
-            ds = np.zeros_like(z)
-            for k in range(len(series) - 1, -1, -1):
-                ys = ys * z + series[k]
-                ds = ds * z + k * lam * series[k]
-            y[m], dy[m] = ys, ds
+            y[m], dy[m] = _series_vec(series, lam, self._z0 * np.exp(lam * t[m]))
             if np.any(~m):
                 y[~m], dy[~m] = _eval_branch_vec(sign, tau[~m], self._order, self._rtol)
             return y, dy

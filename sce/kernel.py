@@ -19,13 +19,14 @@ on one quadrant with 2-D DCT-I / DST-I (real DFTs of even / odd sequences), and 
 the transpose of K_j ∗ f: one forward and three inverse quarter-size transforms per sum.
 Rounding: the n-monomials amplify the FFT's absolute error at large |n|; ``accurate=True``
 switches there to the mixed form (monomials of ℓ inside the convolution), keeping the sum of
-eq:disc integ eq to ~1e-13 relative at every mode up to n_max = 512 (see ``lattice_sum``).
+eq:disc integ eq accurate relative to the sum itself at every mode (see ``lattice_sum``).
+The FFT evaluation of these sums and its accuracy: docs/numerics.md, "Lattice sums".
 
 Layout: a lattice array has shape (2n_max+1, 2n_max+1), index [n_x + n_max, n_y + n_max]
 (``indexing="ij"``).  A difference-grid array (weights w(m), bubbles P(m)) has shape
 (4n_max+1, 4n_max+1), index [m_x + 2n_max, m_y + 2n_max].
 
-The same machinery serves the screened theory (SCSA, issue 8): ``kernel_fft`` accepts any
+The same machinery serves the screened theory (SCSA, ``sce.screened``): ``kernel_fft`` accepts any
 weight w(m) on the difference grid (e.g. 1/(|m|⁴ + P(m))), and ``cross4_convolve`` gives the
 bubble sums Σ_a |a×m|⁴ f_a h_{m−a}.  ``first_order_sum`` is the lattice sum of
 eq:sum integ approx, beside its integral approximation with cut-off
@@ -198,7 +199,7 @@ def kernel_fft(lat, w, workers=None):
 
     ``w`` has shape (4n_max+1, 4n_max+1), index [m_x+2n_max, m_y+2n_max]; w at m = 0 is ignored
     (the term ℓ = n is excluded).  If w(−m) = w(m) to 1e-13 it is symmetrised exactly and the
-    transforms are stored real; w(m_x,m_y) = w(m_y,m_x) to 1e-13 enables ``symmetric=True``.  For the screened vertex of issue 8 pass
+    transforms are stored real; w(m_x,m_y) = w(m_y,m_x) to 1e-13 enables ``symmetric=True``.  For the screened vertex pass
     w = 1/(|m|⁴ + P(m)).  Cost: five quarter-size real transforms (D4 weights; the five full
     rfft2 of the general path are made on first use); reuse the result for every ``lattice_sum`` at
     fixed w (e.g. all the Jacobian–vector products of one Newton step).
@@ -293,8 +294,7 @@ def lattice_sum(f, lat, kernel=None, symmetric=False, accurate=False, workers=No
 
     Accuracy: the n-monomials n_x^j n_y^{4−j} multiply FFT outputs whose rounding error is
     absolute (~ε Σ|f|), while the sum itself can be much smaller than |n|⁴ Σ|f| at large |n|
-    (for f = 1/Γ with Γ ~ n³ it is ~|n|³): the relative error grows ~ε|n| (a few 1e-12 at
-    n_max = 512, g = 0).  ``accurate=True`` also evaluates the mixed form
+    (for f = 1/Γ with Γ ~ n³ it is ~|n|³): the relative error grows ~ε|n|.  ``accurate=True`` also evaluates the mixed form
     |n×ℓ|⁴ = |ℓ×m|⁴ = Σ_j C(4,j) ℓ_x^j (−ℓ_y)^{4−j} m_x^{4−j} m_y^j (monomials of ℓ inside the
     convolution: absolute error ~ε Σ|ℓ|⁴|f|, independent of n) and uses it where it is the more
     accurate, |n| >= n_c = (Σ|ℓ|⁴|f| / Σ|f|)^{1/4}.  Cost: five more forward FFTs and one inverse.
@@ -430,7 +430,7 @@ class Cross4:
 
     |a×m|⁴ is expanded in monomials of a and of m (not of a and b = m − a):  (a_x m_y − a_y m_x)⁴ = Σ_j C(4,j) (−1)^j a_x^j a_y^{4−j} m_x^{4−j} m_y^j,
     so C = Σ_j C(4,j)(−1)^j m_x^{4−j} m_y^j [(a_x^j a_y^{4−j} f) ∗ h].  For small m the (a, b) expansion
-    cancels terms ~(n_max²)⁴ f f down to |a×m|⁴ f f and loses ~1e-11 relative at n_max = 128 (it
+    cancels terms ~(n_max²)⁴ f f down to |a×m|⁴ f f and loses digits growing with n_max (it
     dominated the residual of the lowest modes); here the terms are ~|m|⁴|a|⁴ f f, a factor of a
     few from the result.  Cost per call: one forward FFT of h and five inverse FFTs.
     """
@@ -462,7 +462,7 @@ class Cross4:
 def cross4_convolve(f, lat, h=None, workers=None):
     r"""C(m) = Σ_a |a×m|⁴ f_a h_{m−a} on the difference grid, a and m − a on the lattice (≠ 0).
 
-    The bubble of the screened theory (issue 8) is P(m) = ¼ cross4_convolve(1/Γ, lat).
+    The bubble of the screened theory (``sce.screened_lattice``) is P(m) = ¼ cross4_convolve(1/Γ, lat).
     Output index [m_x+2n_max, m_y+2n_max].  See :class:`Cross4` (which caches the transforms of f).
     """
     return Cross4(_masked(f, lat), lat, workers)(None if h is None else _masked(h, lat))
@@ -519,7 +519,8 @@ def first_order_sum_integral(n, nmax=math.inf):
 
 
 def shell_index(lat):
-    """Shell number k = round(|n|) of every grid point (ties |n| = k + ½ cannot occur for integer n)."""
+    """Shell number k = round(|n|) of every grid point (ties |n| = k + ½ cannot occur for integer n;
+    docs/numerics.md, "Shells and classes")."""
     return np.rint(np.sqrt(lat.n2.astype(float))).astype(int)
 
 

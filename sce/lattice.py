@@ -15,7 +15,7 @@ beyond |n| = n_max (box corners) by the continuous equation itself, Γ(n) = Γ(n
 The D4 symmetry of the lattice is used by default (``symmetric=True``): the iterate is kept
 D4-symmetric and each lattice sum runs on one quadrant with real cosine/sine transforms
 (``sce.kernel.lattice_sum(..., symmetric=True)``).  Residuals use the rounding-safe form
-(``accurate=True``), so the 1e-12 tolerance is met for every g >= 0 up to n_max = 512 at least.
+(``accurate=True``; docs/numerics.md, "Lattice sums"), so the 1e-12 tolerance is met for every g >= 0.
 """
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ from .newton import damped_newton, gmres
 from .solution import Solution
 
 __all__ = ["LatticeSolution", "LatticeModes", "solve_lattice", "residual_lattice", "continuous_guess",
-           "lattice_start", "lattice_fields"]
+           "lattice_problem", "lattice_start", "lattice_fields", "masked_newton_step", "relative_update"]
 
 
 def continuous_guess(g, lat, continuous=None):
@@ -135,6 +135,15 @@ class LatticeModes(Solution):
         """
         return shell_stats(self.values, get_lattice(self.nmax, self.lattice), kmax,
                            getattr(self, "_gamma_continuous", None))
+
+
+def lattice_problem(g, nmax, lattice, tol, maxiter):
+    """The checked arguments of a lattice solver (``sce.checks``): g, the ``Lattice``, tol, maxiter,
+    and g|n|⁴ on the grid."""
+    g = check_g(g)
+    lat = get_lattice(nmax, lattice)
+    n2 = lat.n2.astype(float)
+    return g, lat, check_tol(tol), check_maxiter(maxiter), g * n2 * n2
 
 
 def lattice_start(gamma0, lat, default):
@@ -250,14 +259,8 @@ def solve_lattice(
     LatticeSolution
     """
     t0 = time.perf_counter()
-    g = check_g(g)
-    lat = get_lattice(nmax, lattice)
-    nmax = lat.nmax
-    tol = check_tol(tol)
-    maxiter = check_maxiter(maxiter)
-    mask = lat.mask
-    n2 = lat.n2.astype(float)
-    gn4 = g * n2 * n2
+    g, lat, tol, maxiter, gn4 = lattice_problem(g, nmax, lattice, tol, maxiter)
+    nmax, mask = lat.nmax, lat.mask
     gcont, _ = continuous_guess(g, lat, continuous)
     sym = symmetrize if symmetric else (lambda a: a)
     gam = sym(lattice_start(gamma0, lat, gcont.copy))

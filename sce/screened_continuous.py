@@ -108,6 +108,19 @@ class ScreenedContinuousSolution(Solution):
         """The nodes n of ``values``."""
         return self.n
 
+    def bubble_full(self, n):
+        """P(n) on the whole grid (0 at n >= 2 n_max with a cut-off), P ∝ n⁴·const below it."""
+        n_arr = np.asarray(n, float)
+        qv = self.bubble_values / self.n**4
+        out = np.zeros_like(n_arr)
+        lo = n_arr < self.n[0]
+        out[lo] = n_arr[lo] ** 4 * qv[0]
+        mid = (~lo) & (n_arr < 2 * self.nmax)
+        if np.any(mid):
+            m = n_arr[mid]
+            out[mid] = m**4 * self._bubble_ratio(m)
+        return out if out.ndim else float(out)
+
     @staticmethod
     def _check_range(n, lo, hi):
         if np.any(~(n > 0)) or np.any(~np.isfinite(n)):

@@ -587,18 +587,9 @@ class CutoffSolution(ScreenedContinuousSolution):
             out[~lo] = m**3 * np.exp(self._ly_cut(m))
         return out if out.ndim else float(out)
 
-    def bubble_full(self, n):
-        """P(n) on the whole grid (0 at n >= 2 n_max), P ∝ n⁴·const below it."""
-        n_arr = np.asarray(n, float)
-        qv = self.bubble_values / self.n**4
-        out = np.zeros_like(n_arr)
-        lo = n_arr < self.n[0]
-        out[lo] = n_arr[lo] ** 4 * qv[0]
-        mid = (~lo) & (n_arr < 2 * self.nmax)
-        if np.any(mid):
-            m = n_arr[mid]
-            out[mid] = m**4 * np.exp(self._lq_cut(m))
-        return out if out.ndim else float(out)
+    def _bubble_ratio(self, m):
+        """P/n⁴ at n = m < 2 n_max."""
+        return np.exp(self._lq_cut(m))
 
     def local_exponent(self, n):
         """d ln Γ / d ln n (from the interpolant; 3 for the bare SCE's IR, 4 − η for a screened IR)."""

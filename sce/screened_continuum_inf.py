@@ -199,17 +199,9 @@ class NoCutoffSolution(ScreenedContinuousSolution):
             out[~lo] = m**3 * np.exp(self._interp(ly, m, True))
         return out if out.ndim else float(out)
 
-    def bubble_full(self, n):
-        """P(n) on the whole grid, P ∝ n⁴·const below it."""
-        n_arr = np.asarray(n, float)
-        qv = self.bubble_values / self.n**4
-        out = np.zeros_like(n_arr)
-        lo = n_arr < self.n[0]
-        out[lo] = n_arr[lo] ** 4 * qv[0]
-        mid = (~lo) & (n_arr < np.inf)
-        if np.any(mid):
-            out[mid] = n_arr[mid] ** 4 * self._interp(qv, n_arr[mid], True)
-        return out if out.ndim else float(out)
+    def _bubble_ratio(self, m):
+        """P/n⁴ at n = m on the grid."""
+        return self._interp(self.bubble_values / self.n**4, m, True)
 
     def local_exponent(self, n):
         """d ln Γ / d ln n (from the interpolant; 3 for the bare SCE's IR, 4 − η for a screened IR)."""

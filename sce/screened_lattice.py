@@ -1,4 +1,4 @@
-r"""The screened self-consistent theory (SCSA, issue 8) on the lattice.
+r"""The screened self-consistent theory (SCSA) on the lattice.
 
 The first-order SCE (eq:disc integ eq) keeps the vertex 1/|m|⁴ bare.  Its RPA-screened version
 (the SCSA of Le Doussal & Radzihovsky 1992, in this model's bar units) replaces it by
@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .checks import check_g, check_maxiter, check_tol
 from .kernel import Cross4, difference_grid, get_lattice, kernel_fft, lattice_sum
-from .lattice import LatticeModes, lattice_fields, lattice_start, masked_newton_step, relative_update, solve_lattice
+from .lattice import (LatticeModes, lattice_fields, lattice_problem, lattice_start, masked_newton_step,
+                      relative_update, solve_lattice)
 from .newton import damped_newton
 
 __all__ = [
@@ -143,14 +143,8 @@ def solve_screened_lattice(
     ScreenedLatticeSolution
     """
     t0 = time.perf_counter()
-    g = check_g(g)
-    lat = get_lattice(nmax, lattice)
-    nmax = lat.nmax
-    tol = check_tol(tol)
-    maxiter = check_maxiter(maxiter)
-    mask = lat.mask
-    n2 = lat.n2.astype(float)
-    gn4 = g * n2 * n2
+    g, lat, tol, maxiter, gn4 = lattice_problem(g, nmax, lattice, tol, maxiter)
+    nmax, mask = lat.nmax, lat.mask
     K = 4 * nmax + 1
     sym = symmetrize_diff if symmetric else (lambda a: a)
     gam = sym(lattice_start(gamma0, lat, lambda: np.array(solve_lattice(g, nmax, lat.kind, tol=1e-6).values)))

@@ -314,45 +314,49 @@ def format_table(out, sheet=None):
     if theory != "sce":
         lines.append("# SCSA (screened theory, beyond the paper): Γ_n = g|n|⁴ + ½ Σ |n×ℓ|⁴/(Γ_ℓ[|n−ℓ|⁴ + P(n−ℓ)]), "
                      "P(m) = ¼ Σ |a×m|⁴/(Γ_a Γ_{m−a})")
-    if theory == "scsa":
-        lines.append(f"{'n':>10} {'SCSA_cont':>16} {'1/(2Gamma)':>14}"
-                     + (f" {'SCSA_shell':>16} {'SCSA_axis':>16}" if disc else ""))
-        for m in out["modes"]:
-            row = f"{m['n']:>10g} {m['gamma_scsa_continuous']:>16.10g} {0.5 / m['gamma_scsa_continuous']:>14.6e}"
-            if disc:
-                sh, ax = m["gamma_scsa_discrete_shell"], m["gamma_scsa_discrete_axis"]
-                row += f" {sh:>16.10g} {ax:>16.10g}" if sh is not None else f" {'-':>16} {'-':>16}"
-            lines.append(row)
-        return "\n".join(lines)
-    if theory == "both":
-        lines.append(f"{'n':>10} {'SCE_cont':>16} {'SCSA_cont':>16}"
-                     + (f" {'SCE_shell':>16} {'SCSA_shell':>16} {'SCSA/SCE':>9}" if disc else ""))
-        for m in out["modes"]:
-            row = f"{m['n']:>10g} {m['gamma_continuous']:>16.10g} {m['gamma_scsa_continuous']:>16.10g}"
-            if disc:
-                sh, ss = m["gamma_discrete_shell"], m["gamma_scsa_discrete_shell"]
-                row += (f" {sh:>16.10g} {ss:>16.10g} {ss / sh:>9.5f}" if sh is not None
-                        else f" {'-':>16} {'-':>16} {'-':>9}")
-            lines.append(row)
-        return "\n".join(lines)
-    lines.append(f"{'n':>10} {'Gamma_cont':>16} {'1/(2Gamma)':>14} {'dlnG/dlnn':>10}"
-                 + (f" {'Gamma_shell':>16} {'Gamma_axis':>16} {'shell/cont':>10}" if disc else ""))
-    if sheet is not None:
+    if sheet is not None and theory == "sce":
         lines[1:1] = ["# " + line for line in sheet.summary()]
+    g = "16.10g"
+    if theory == "scsa":
+        cols = [("SCSA_cont", g, lambda i, m: m["gamma_scsa_continuous"]),
+                ("1/(2Gamma)", "14.6e", lambda i, m: 0.5 / m["gamma_scsa_continuous"])]
+        disc_cols = [("SCSA_shell", g, lambda i, m: m["gamma_scsa_discrete_shell"]),
+                     ("SCSA_axis", g, lambda i, m: m["gamma_scsa_discrete_axis"])]
+    elif theory == "both":
+        cols = [("SCE_cont", g, lambda i, m: m["gamma_continuous"]),
+                ("SCSA_cont", g, lambda i, m: m["gamma_scsa_continuous"])]
+        disc_cols = [("SCE_shell", g, lambda i, m: m["gamma_discrete_shell"]),
+                     ("SCSA_shell", g, lambda i, m: m["gamma_scsa_discrete_shell"]),
+                     ("SCSA/SCE", "9.5f", lambda i, m: m["gamma_scsa_discrete_shell"] / m["gamma_discrete_shell"])]
+    else:
+        cols = [("Gamma_cont", g, lambda i, m: m["gamma_continuous"]),
+                ("1/(2Gamma)", "14.6e", lambda i, m: m["structure_factor"]),
+                ("dlnG/dlnn", "10.4f", lambda i, m: m["local_exponent"])]
+        disc_cols = [("Gamma_shell", g, lambda i, m: m["gamma_discrete_shell"]),
+                     ("Gamma_axis", g, lambda i, m: m["gamma_discrete_axis"]),
+                     ("shell/cont", "10.5f", lambda i, m: m["shell_discrete_over_continuous"])]
+    extra = []
+    if sheet is not None and theory == "sce":
         n = np.array([m["n"] for m in out["modes"]])
-        cols = sheet.columns(n, np.array([m["gamma_continuous"] for m in out["modes"]]))
-        lines[-1] += "".join(f" {k:>16}" for k in cols)
-    for i, m in enumerate(out["modes"]):
-        row = (f"{m['n']:>10g} {m['gamma_continuous']:>16.10g} {m['structure_factor']:>14.6e} "
-               f"{m['local_exponent']:>10.4f}")
-        if disc:
-            sh, ax = m["gamma_discrete_shell"], m["gamma_discrete_axis"]
-            row += (f" {sh:>16.10g} {ax:>16.10g} {m['shell_discrete_over_continuous']:>10.5f}" if sh is not None
-                    else f" {'-':>16} {'-':>16} {'-':>10}")
-        if sheet is not None:
-            row += "".join(f" {v[i]:>16.6e}" for v in cols.values())
-        lines.append(row)
-    return "\n".join(lines)
+        si = sheet.columns(n, np.array([m["gamma_continuous"] for m in out["modes"]]))
+        extra = [(k, "16.6e", lambda i, m, v=v: v[i]) for k, v in si.items()]
+    return "\n".join(lines + _table(out["modes"], cols, disc_cols if disc else [], extra))
+
+
+def _table(modes, cols, disc_cols, extra):
+    """Header and rows of the mode table after the n column; a column is (title, format spec,
+    value(i, m) of mode m, the i-th).  ``disc_cols`` print '-' for a mode without discrete values
+    (its first value is None)."""
+    spec = [(t, f) for t, f, _ in cols + disc_cols + extra]
+    rows = [f"{'n':>10}" + "".join(f" {t:>{f.split('.')[0]}}" for t, f in spec)]
+    for i, m in enumerate(modes):
+        row = f"{m['n']:>10g}" + "".join(f" {v(i, m):>{f}}" for _, f, v in cols)
+        if disc_cols and disc_cols[0][2](i, m) is None:
+            row += "".join(f" {'-':>{f.split('.')[0]}}" for _, f, _ in disc_cols)
+        else:
+            row += "".join(f" {v(i, m):>{f}}" for _, f, v in disc_cols)
+        rows.append(row + "".join(f" {v(i, m):>{f}}" for _, f, v in extra))
+    return rows
 
 
 def plot(result, path):
