@@ -3,6 +3,7 @@ r"""Analysis of a solved Γ: the C n³ + A n⁴ fit, the crossover, the heuristi
 * :func:`fit_cubic_quartic` — eq:static fit / eq:Gamma n final, Γ_n ≈ C n³ + A n⁴, by
   *relative* least squares (each point weighted by 1/Γ_n, so the n ~ 1 modes, where Γ is
   small, count as much as the n ~ n_max ones).
+* :func:`fit_integers` — the same fit over every integer n = 1..N at a cost independent of N.
 * :func:`crossover` — eq:crossover def, n_c = |C/A|.
 * :func:`heuristic_A` — eq:A heuristic, A ≈ g − 3C/(4 n_max), and its n_c.
 * :func:`regime` — the paper's thresholds: linear for g >= 1, nonlinear for g <= 2/n_max.
@@ -16,16 +17,21 @@ import numpy as np
 
 from .checks import check_g, check_nmax
 
-__all__ = ["Fit", "fit_cubic_quartic", "crossover", "heuristic_A", "regime", "REGIMES"]
+__all__ = ["Fit", "fit_cubic_quartic", "fit_integers", "crossover", "heuristic_A", "regime", "REGIMES", "EXACT_FIT_MAX"]
 
 REGIMES = ("linear", "intermediate", "nonlinear")
+#: ``fit_integers`` sums over every integer up to this N, and by Euler–Maclaurin beyond
+EXACT_FIT_MAX = 10**5
+#: below this n the Euler–Maclaurin path sums every integer exactly
+_EM_START = 1000
 
 
 @dataclass(frozen=True)
 class Fit:
     """Γ_n ≈ C n³ + A n⁴ (eq:static fit) and its crossover n_c = |C/A| (eq:crossover def).
 
-    ``rms_rel`` is the rms relative deviation of the fit from the data; ``n`` the fitted points.
+    ``rms_rel`` is the rms relative deviation of the fit from the data; ``n`` the fitted points
+    (for ``fit_integers`` beyond ``EXACT_FIT_MAX``: the range, [1, N]).
     """
 
     C: float
@@ -70,6 +76,44 @@ def fit_cubic_quartic(n, gamma, sigma=None):
     (C, A), *_ = np.linalg.lstsq(M, gamma / s, rcond=None)
     rel = (C * n**3 + A * n**4 - gamma) / gamma
     return Fit(float(C), float(A), crossover(C, A), float(np.sqrt(np.mean(rel**2))), n)
+
+
+def _integer_sum(f, N):
+    """Σ_{n=1}^{N} f(n) for f smooth and slowly varying (relative scale n) beyond ``_EM_START``:
+    the integers below ``_EM_START`` exactly, the rest by Euler–Maclaurin,
+    Σ_{n=K}^{N} f = ∫_K^N f dn + (f(K) + f(N))/2 + (f′(N) − f′(K))/12 + O(f‴/720), the integral by
+    16-point Gauss–Legendre on panels of width 1/4 in ln n and f′ by second-order differences."""
+    K = _EM_START
+    exact = float(np.sum(f(np.arange(1, K, dtype=float))))
+    x, w = np.polynomial.legendre.leggauss(16)
+    edges = np.linspace(math.log(K), math.log(N), max(1, int(math.ceil(4 * math.log(N / K)))) + 1)
+    half = 0.5 * np.diff(edges)
+    u = (edges[:-1] + half)[:, None] + half[:, None] * x[None, :]
+    integral = float(np.sum(half[:, None] * w[None, :] * f(np.exp(u)) * np.exp(u)))
+    fK, fN = f(np.array([K - 1.0, K, K + 1.0])), f(np.array([N - 2.0, N - 1.0, N]))
+    dK, dN = 0.5 * (fK[2] - fK[0]), 0.5 * (3 * fN[2] - 4 * fN[1] + fN[0])  # f′ (second order; N is the last point)
+    return exact + integral + 0.5 * (fK[1] + fN[2]) + (dN - dK) / 12
+
+
+def fit_integers(gamma, N, exact_max=EXACT_FIT_MAX):
+    r"""The relative least-squares fit Γ_n ≈ C n³ + A n⁴ (eq:static fit) over every integer
+    n = 1..N, ``gamma`` a vectorised Γ(n).
+
+    For N <= ``exact_max`` it is :func:`fit_cubic_quartic` on the N points.  Beyond, the cost is
+    independent of N: the normal equations of the same least squares,
+    [[Σ n⁶/Γ², Σ n⁷/Γ²], [Σ n⁷/Γ², Σ n⁸/Γ²]] (C, A) = (Σ n³/Γ, Σ n⁴/Γ), and Σ (relative deviation)²,
+    are summed exactly below n = 1000 and by Euler–Maclaurin with Gauss–Legendre quadrature above
+    (the summands are smooth in ln n): about 10⁴ evaluations of Γ.
+    """
+    N = int(N)
+    if N <= exact_max:
+        n = np.arange(1, N + 1, dtype=float)
+        return fit_cubic_quartic(n, gamma(n))
+    S = {p: _integer_sum(lambda n, p=p: n**p / gamma(n) ** 2, N) for p in (6, 7, 8)}
+    T = {p: _integer_sum(lambda n, p=p: n**p / gamma(n), N) for p in (3, 4)}
+    C, A = np.linalg.solve([[S[6], S[7]], [S[7], S[8]]], [T[3], T[4]])
+    rel2 = _integer_sum(lambda n: ((C * n**3 + A * n**4 - gamma(n)) / gamma(n)) ** 2, N)
+    return Fit(float(C), float(A), crossover(C, A), math.sqrt(max(rel2, 0.0) / N), np.array([1.0, float(N)]))
 
 
 def heuristic_A(g, nmax, C):

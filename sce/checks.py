@@ -3,6 +3,8 @@
 * ``check_g``: the coupling g of eq:g definition is a finite real number >= 0.
 * ``check_nmax``: the cut-off n_max is a finite integer >= 1 (an integer-valued float counts) or
   +∞ (``math.inf``, ``float("inf")``); ``lattice=True`` refuses ∞ (a lattice is finite).
+* ``check_scale``: Γ at the cut-off, ≈ g·n_max⁴, is at most ``MAX_G_NMAX4`` = 1e300, so that
+  every Γ, lattice sum and reciprocal of the solvers is a normal float64.
 * ``check_lattice_kind``: a lattice is ``"box"`` (|n_x|, |n_y| <= n_max) or ``"disk"`` (|n| <= n_max).
 * ``check_tol``: a tolerance (max relative residual) lies in (0, 1].
 * ``check_maxiter``: an iteration budget is an integer >= 1.
@@ -14,9 +16,13 @@ from __future__ import annotations
 import math
 import numbers
 
-__all__ = ["LATTICES", "check_g", "check_nmax", "check_lattice_kind", "check_tol", "check_maxiter"]
+__all__ = ["LATTICES", "MAX_G_NMAX4", "check_g", "check_nmax", "check_scale", "check_lattice_kind", "check_tol",
+           "check_maxiter"]
 
 LATTICES = ("box", "disk")
+#: The largest g·n_max⁴ (≈ Γ at the cut-off) the solvers accept: the lattice sums reach a few
+#: times it and the reciprocals 1/Γ must stay normal numbers.
+MAX_G_NMAX4 = 1e300
 
 
 def check_g(g) -> float:
@@ -45,6 +51,14 @@ def check_nmax(nmax, *, lattice=False):
         rule = "a finite integer >= 1" if lattice else "a finite integer >= 1 or inf"
         raise ValueError(f"nmax must be {rule}, got {nmax!r}")
     return out
+
+
+def check_scale(g, n, name="n_max"):
+    """ValueError unless g·n⁴ (Γ(n) ≈ g n⁴ in the linear tail; n = n_max, or the largest n asked
+    for without a cut-off, called ``name`` in the message) is at most ``MAX_G_NMAX4``."""
+    if g > 0 and math.log10(g) + 4 * math.log10(n) > math.log10(MAX_G_NMAX4):
+        raise ValueError(f"g*{name}^4 = {g:.3g}*{n:.6g}^4 is too large: the largest representable is "
+                         f"{MAX_G_NMAX4:g} (Γ({name}) ≈ g*{name}^4 in float64)")
 
 
 def check_lattice_kind(kind) -> str:

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .checks import check_g, check_nmax, check_tol
+from .checks import check_g, check_nmax, check_scale, check_tol
 from .errors import ConvergenceError
 from .solution import Solution
 
@@ -434,7 +434,10 @@ class ContinuousSolution(Solution):
 
 def _check_g_nmax(g, nmax):
     """g and n_max (as a float) by the package's rules (``sce.checks``)."""
-    return check_g(g), float(check_nmax(nmax))
+    g, nmax = check_g(g), float(check_nmax(nmax))
+    if math.isfinite(nmax):
+        check_scale(g, nmax)
+    return g, nmax
 
 
 def _gauss_legendre(m):

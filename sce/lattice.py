@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .checks import check_g, check_maxiter, check_tol
+from .checks import check_g, check_maxiter, check_scale, check_tol
 from .continuous import solve_continuous
 from .kernel import first_order_sum, get_lattice, lattice_sum, shell_stats, symmetrize
 from .newton import damped_newton, gmres
@@ -142,6 +142,7 @@ def lattice_problem(g, nmax, lattice, tol, maxiter):
     and g|n|⁴ on the grid."""
     g = check_g(g)
     lat = get_lattice(nmax, lattice)
+    check_scale(g, lat.nmax)
     n2 = lat.n2.astype(float)
     return g, lat, check_tol(tol), check_maxiter(maxiter), g * n2 * n2
 

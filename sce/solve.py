@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__
-from .analysis import fit_cubic_quartic, heuristic_A, regime
-from .checks import check_g, check_lattice_kind, check_nmax
+from .analysis import EXACT_FIT_MAX, fit_cubic_quartic, fit_integers, heuristic_A, regime
+from .checks import check_g, check_lattice_kind, check_nmax, check_scale
 from .cli_util import ArgumentParser, dumps
 from .continuous import GAMMA_C, ContinuousSolution, solve_continuous
 from .errors import ConvergenceError
@@ -84,7 +84,9 @@ def build_parser():
             "Solve the self-consistent expansion (SCE) of a thermally driven elastic sheet for the effective "
             "coupling Γ(n) (Steinbock & Katzav, eq:cont integ eq), in the paper's bar units: the static "
             "structure factor is <ξ_n ξ_-n> = 1/(2Γ_n) and the time correlation decays as exp(-Γ_n t)."),
-        epilog="Bad input ends with a one-line message and exit status 2.",
+        epilog=(f"The C n³ + A n⁴ fit runs over every integer n = 1..n_max: summed exactly for n_max <= {EXACT_FIT_MAX:.0e}, "
+                "beyond that its least-squares sums above n = 1000 by Euler–Maclaurin with Gauss–Legendre "
+                "quadrature (a cost independent of n_max). Bad input ends with a one-line message and exit status 2."),
     )
     p.add_argument("--g", type=_g_arg, help="the dimensionless coupling g of eq:g definition (>= 0); "
                    "g >> 1 is the linear regime, g << 2/n_max the extreme nonlinear one")
@@ -190,17 +192,18 @@ def run(g=None, nmax=None, *, n=None, lattice="box", discrete=None, theory="sce"
             raise ValueError("every n must be positive and finite")
     if math.isfinite(nmax) and max(n) > nmax:
         raise ValueError(f"--n values must not exceed n_max = {nmax}, got {max(n):g}")
+    if not math.isfinite(nmax):
+        check_scale(g, max(n), "n")
     sol = solve_continuous(g, nmax)
     n_arr = np.asarray(n, dtype=float)
     gam = sol.gamma(n_arr)
     if math.isfinite(nmax):
-        n_fit = np.arange(1, int(nmax) + 1, dtype=float)
-        fit_note = f"integer n = 1..{int(nmax)}"
+        fit_note = f"integer n = 1..{int(nmax)}" + (
+            "" if nmax <= EXACT_FIT_MAX else " (sums beyond n = 1000 by Euler–Maclaurin)")
     else:
-        n_fit = n_arr
         fit_note = "the printed n"
-    if n_fit.size >= 2:
-        fit = fit_cubic_quartic(n_fit, sol.gamma(n_fit))
+    if (nmax if math.isfinite(nmax) else n_arr.size) >= 2:
+        fit = fit_integers(sol.gamma, nmax) if math.isfinite(nmax) else fit_cubic_quartic(n_arr, sol.gamma(n_arr))
         fit_d = fit.as_dict()
         hA, hnc = heuristic_A(g, nmax, fit.C)
     else:  # n_max = 1: a two-parameter fit to one point is not defined
@@ -286,7 +289,10 @@ def _add_scsa(out, g, nmax, lattice, n_arr, with_lattice):
 
 
 def _fmt(v, spec=".6g"):
-    return "n/a" if v is None else (f"{v:{spec}}" if isinstance(v, float) and math.isfinite(v) else str(v))
+    """A number of the header; "n/a" for None or a non-finite float (e.g. n_c = |C/A| when A = 0)."""
+    if isinstance(v, float):
+        return f"{v:{spec}}" if math.isfinite(v) else "n/a"
+    return "n/a" if v is None else str(v)
 
 
 def format_table(out, sheet=None):

@@ -50,3 +50,23 @@ def test_regime(g, nmax, expected):
 def test_fit_bad_input(args):
     with pytest.raises(ValueError):
         fit_cubic_quartic(*args)
+
+
+@pytest.mark.parametrize("g", [0.0, 1e-4, 0.1, 3.0])
+def test_fit_integers_by_sums_matches_the_exact_sum(g):
+    """Beyond exact_max the fit's least-squares sums are summed by Euler–Maclaurin: against the
+    fit over every integer (an independent sum) at N = 2·10⁵."""
+    from sce.analysis import fit_integers
+    from sce.continuous import solve_continuous
+
+    N = 200_000
+    sol = solve_continuous(g, N)
+    n = np.arange(1, N + 1, dtype=float)
+    exact = fit_cubic_quartic(n, sol.gamma(n))
+    fast = fit_integers(sol.gamma, N, exact_max=10**5)
+    assert fast.A == pytest.approx(exact.A, rel=1e-12)
+    assert fast.C == pytest.approx(exact.C, rel=1e-9)
+    assert fast.rms_rel == pytest.approx(exact.rms_rel, rel=1e-8)
+    small = fit_integers(sol.gamma, 500)
+    ref = fit_cubic_quartic(n[:500], sol.gamma(n[:500]))
+    assert (small.C, small.A) == (ref.C, ref.A)  # N <= exact_max: the same points, the same numbers

@@ -158,3 +158,60 @@ def test_theory_bad_input():
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     r = run("--g", "0.1", "--theory", "screened")
     assert r.returncode == 2
+
+
+def test_python_core_is_what_the_cli_prints(capsys):
+    from sce import solve as cli
+
+    res = cli.run(g=0.3, nmax=12, n=[1, 2.5, 12], lattice="disk")
+    assert main(["--g", "0.3", "--nmax", "12", "--n", "1,2.5,12", "--lattice", "disk", "--json"]) == 0
+    printed = capsys.readouterr().out.strip()
+    strip = lambda d: {k: v for k, v in d.items() if k != "discrete_note"}  # the note carries wall time
+    assert strip(json.loads(printed)) == strip(json.loads(res.json()))
+    assert res.data["modes"][1]["n"] == 2.5 and res.continuous.gamma(2.5) == res.data["modes"][1]["gamma_continuous"]
+    assert res.table().splitlines()[-1].split()[0] == "12"
+    for bad in (dict(g=-1), dict(g=0.1, nmax=2.5), dict(g=0.1, lattice="hex"), dict(g=0.1, theory="x"),
+                dict(g=0.1, n=[0.0]), dict(g=0.1, nmax=5, n=[6]), dict()):
+        with pytest.raises(ValueError):
+            cli.run(**bad)
+
+
+def test_no_cutoff_at_g0_is_strict_json_and_prints_no_inf():
+    """n_c = |C/A| is infinite for A = 0: "inf" in the JSON (strict), n/a in the table."""
+    r = run("--g", "0", "--nmax", "inf", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout, parse_constant=lambda c: pytest.fail(f"non-strict JSON token {c}"))
+    assert out["heuristic"] == {"A": 0.0, "n_c": "inf"}
+    r = run("--g", "0", "--nmax", "inf")
+    assert r.returncode == 0, r.stderr
+    header = [l for l in r.stdout.splitlines() if l.startswith("# heuristic")][0]
+    assert "n_c = n/a" in header and "inf" not in header and "nan" not in header
+
+
+@pytest.mark.parametrize("args", [["--g", "1e308", "--nmax", "20"], ["--g", "1e297", "--nmax", "20", "--json"],
+                                  ["--g", "1e290", "--nmax", "inf", "--n", "1,1e3"]])
+def test_overflow_is_bad_input(args):
+    r = run(*args)
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.count("\n") == 1 and "largest representable is 1e+300" in r.stderr
+    assert "Warning" not in r.stderr and "did not converge" not in r.stderr
+
+
+def test_largest_representable_scale_solves():
+    r = run("--g", "1e294", "--nmax", "20", "--json")  # g*n_max^4 = 1.6e299
+    assert r.returncode == 0 and r.stderr == ""
+    out = json.loads(r.stdout)
+    assert out["continuous"]["residual"] <= 1e-11 and out["discrete"]["residual"] <= 1e-12
+
+
+def test_huge_nmax_costs_no_more_than_a_small_one():
+    import time
+
+    t0 = time.perf_counter()
+    r = run("--g", "0.1", "--nmax", "100000000", "--json")
+    dt = time.perf_counter() - t0
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert "Euler–Maclaurin" in out["fit_points"] and dt < 20
+    # C n³ + A n⁴ over 1..10⁸ is dominated by the n⁴ tail: A -> g, and C by the heuristic's n_c
+    assert out["fit"]["A"] == pytest.approx(0.1, rel=1e-5)
