@@ -137,11 +137,6 @@ _ALIASES = {"aluminum": "aluminium", "al": "aluminium", "lipid": "lipid-bilayer"
             "lipid_bilayer": "lipid-bilayer"}
 
 
-def material_names() -> tuple[str, ...]:
-    """The preset names, for ``--material``."""
-    return tuple(MATERIALS)
-
-
 def get_material(name: str) -> Material:
     """The preset called ``name`` (case-insensitive; 'aluminum' is accepted); ValueError if unknown."""
     key = str(name).strip().lower()
@@ -508,5 +503,5 @@ def sheet_from_options(g=None, nmax=None, material=None, **values) -> Sheet | No
 __all__ = [
     "K_B", "MATERIALS", "Material", "Sheet", "QUANTITIES", "PHYSICAL_OPTIONS",
     "bending_rigidity", "g_from_kappa", "g_from_plate", "nmax_from_lattice", "regime",
-    "material_names", "get_material", "list_materials", "make_sheet", "sheet_from_options",
+    "get_material", "list_materials", "make_sheet", "sheet_from_options",
 ]
