@@ -244,7 +244,7 @@ class _CutDisc(_CutGrid):
         super().__init__(x_lo, h, d_min, order)
         self.s, self.n_ang, self.n_g, self.gap, self.sep = s, n_ang, n_g, gap, sep
         self.mu_max = 10.0 ** (17.0 / s)  # χ_M ~ μ^{−s}: the m-polar part is negligible beyond
-        ia, wa, ro, wo = self.radial(0.0, 1.0, False, False, 0)
+        ia, wa, _, _ = self.radial(0.0, 1.0, False, False, 0)
         self.ruleA = (ia, wa)
 
     # ---- radial rules ---------------------------------------------------------------------
@@ -629,7 +629,7 @@ def solve_cutoff(g, nmax, n_lo, n_hi, *, h, interp_order, tol, s, n_ang, screene
         return F, np.max(np.abs(F)), (b, Q, R, M1, G, yn)
 
     def newton_step(_u, F, state, _eta):
-        b, Q, R, M1, G, yn = state
+        b, _, R, M1, G, yn = state
         # dy/db = M1 + (Σ_j b_j TG[:, j, l]) dR_l/db, dR/db = −R² dQ/db
         Jb = M1.copy()
         if G is not None:

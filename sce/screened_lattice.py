@@ -163,7 +163,7 @@ def solve_screened_lattice(
         return r, float(np.max(np.abs(r))), (f, c4, P, W, kern)
 
     def jacobian(v, _gam, state):
-        f, c4, P, W, kern = state
+        f, c4, _, W, kern = state
         vf = sym(v) * f
         out = 0.5 * lattice_sum(vf, lat, kernel=kern, symmetric=symmetric, workers=workers)
         if screened:
