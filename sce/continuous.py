@@ -23,9 +23,9 @@ At γ = γ_c the fixed point itself is the solution, Γ = √(π/2) n³ exactly.
 The manifold is computed once (cached): a power series in z = ±e^{λτ} near y*, then
 Taylor-series steps in τ (order ~30, error-controlled), then, once Y is large, the
 asymptotic form Y = u + (3π/8)/u, u = c e^τ, whose neglected terms are O(u⁻⁴).
-A solve is a one-dimensional Newton root find for the shift; it costs microseconds
-and is equally accurate for every g and n_max (the scalings Γ(n) = n_max³ G(n/n_max; γ)
-for finite n_max, Γ(n) = g⁻³ G̃(g n) for n_max = ∞, are built in).
+A solve is a one-dimensional Newton root find for the shift (docs/numerics.md, "Continuous
+equation"); its cost and accuracy are the same for every g and n_max (the scalings
+Γ(n) = n_max³ G(n/n_max; γ) for finite n_max, Γ(n) = g⁻³ G̃(g n) for n_max = ∞, are built in).
 
 Every solve re-evaluates the *integral* equation on a grid of nodes with composite
 Gauss–Legendre quadrature (independent of the ODE) and reports that residual; if it
@@ -42,7 +42,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ConvergenceError, check_g
+from .checks import check_g, check_nmax, check_scale, check_tol
+from .errors import ConvergenceError
+from .solution import Solution
 
 __all__ = [
     "GAMMA_C",
@@ -296,6 +298,16 @@ def _float_arrays(sign, order=30, rtol=1e-16):
     return b, starts, coef, series
 
 
+def _series_vec(series, lam, z):
+    """Y and dY/dτ from the manifold's power series at z = ±e^{λτ} (array), by Horner's rule."""
+    ys = np.zeros_like(z)
+    ds = np.zeros_like(z)
+    for k in range(len(series) - 1, -1, -1):
+        ys = ys * z + series[k]
+        ds = ds * z + k * lam * series[k]
+    return ys, ds
+
+
 def _eval_branch_vec(sign, tau, order=30, rtol=1e-16):
     """Vectorised Y(τ), dY/dτ on one branch (float64)."""
     b, starts, coef, series = _float_arrays(sign, order, rtol)
@@ -305,13 +317,7 @@ def _eval_branch_vec(sign, tau, order=30, rtol=1e-16):
     lam = b.lam
     m_ser = tau <= b.tau_a
     if np.any(m_ser):
-        z = sign * np.exp(lam * tau[m_ser])
-        ys = np.zeros_like(z)
-        ds = np.zeros_like(z)
-        for k in range(len(series) - 1, -1, -1):
-            ys = ys * z + series[k]
-            ds = ds * z + k * lam * series[k]
-        y[m_ser], dy[m_ser] = ys, ds
+        y[m_ser], dy[m_ser] = _series_vec(series, lam, sign * np.exp(lam * tau[m_ser]))
     m_asy = tau >= b.tau_b
     if np.any(m_asy):
         if sign < 0:
@@ -340,7 +346,7 @@ def _eval_branch_vec(sign, tau, order=30, rtol=1e-16):
 # public result and solver
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class ContinuousSolution:
+class ContinuousSolution(Solution):
     r"""Solution Γ(n) of eq:cont integ eq for one (g, n_max).
 
     Attributes
@@ -353,12 +359,11 @@ class ContinuousSolution:
         ``"upper"`` (γ > γ_c: Γ turns over to ~A n⁴), ``"lower"`` (γ < γ_c), ``"critical"``
         (γ = γ_c or g = 0 with n_max = ∞: Γ = √(π/2) n³ exactly) or ``"no-cutoff"`` (n_max = ∞, g > 0).
     n, values : ndarray
-        The nodes where the integral equation was re-evaluated, and Γ there.
+        The nodes where the integral equation was re-evaluated (``grid``), and Γ there.
     residual : float
         Max relative residual of the *integral* equation at the nodes (composite Gauss–Legendre).
     iterations : int
         Newton iterations of the shift root find.
-    converged : bool
     message : str
     """
 
@@ -370,7 +375,6 @@ class ContinuousSolution:
     values: np.ndarray = field(repr=False)
     residual: float
     iterations: int
-    converged: bool
     message: str
     _tau0: float = field(repr=False, default=0.0)  # τ of the manifold at the reference scale
     _z0: float | None = field(repr=False, default=None)
@@ -402,17 +406,16 @@ class ContinuousSolution:
             y = np.empty_like(t)
             dy = np.empty_like(t)
             m = tau <= b.tau_a
-            z = self._z0 * np.exp(lam * t[m])
-            ys = np.zeros_like(z)
-            ds = np.zeros_like(z)
-            for k in range(len(series) - 1, -1, -1):
-                ys = ys * z + series[k]
-                ds = ds * z + k * lam * series[k]
-            y[m], dy[m] = ys, ds
+            y[m], dy[m] = _series_vec(series, lam, self._z0 * np.exp(lam * t[m]))
             if np.any(~m):
                 y[~m], dy[~m] = _eval_branch_vec(sign, tau[~m], self._order, self._rtol)
             return y, dy
         return _eval_branch_vec(sign, tau, self._order, self._rtol)
+
+    @property
+    def grid(self):
+        """The nodes n of ``values``."""
+        return self.n
 
     def gamma(self, n):
         """Γ(n) at any real 0 < n <= n_max (vectorised), relative error <= 1e-10."""
@@ -420,12 +423,6 @@ class ContinuousSolution:
         y, _ = self._y_dy(n_arr)
         out = n_arr**3 * y
         return out if out.ndim else float(out)
-
-    __call__ = gamma
-
-    def structure_factor(self, n):
-        """⟨ξ̄_n ξ̄_−n⟩ = 1/(2Γ(n)) (eq:nonlin static 2 pt zeroth order), bar units."""
-        return 0.5 / self.gamma(n)
 
     def local_exponent(self, n):
         """d ln Γ / d ln n = 3 + (d ln y/d ln n), exact from the trajectory (3 at small n, -> 4 in the n⁴ tail)."""
@@ -436,13 +433,10 @@ class ContinuousSolution:
 
 
 def _check_g_nmax(g, nmax):
-    g = check_g(g)
-    try:
-        nmax = float(nmax)
-    except (TypeError, ValueError):
-        raise ValueError(f"nmax must be a number >= 1 or inf, got {nmax!r}") from None
-    if math.isnan(nmax) or nmax < 1:
-        raise ValueError(f"nmax must be >= 1 (or inf), got {nmax!r}")
+    """g and n_max (as a float) by the package's rules (``sce.checks``)."""
+    g, nmax = check_g(g), float(check_nmax(nmax))
+    if math.isfinite(nmax):
+        check_scale(g, nmax)
     return g, nmax
 
 
@@ -495,7 +489,7 @@ def _residual(sol, forcing, t_nodes, finite):
     return float(np.max(np.abs(y_nodes - rhs) / y_nodes))
 
 
-def solve_continuous(g, nmax=math.inf, *, tol=1e-11, order=30, rtol=1e-16, nodes_per_unit=4):
+def solve_continuous(g, nmax=math.inf, *, tol=1e-11, taylor_order=30, rtol=1e-16, nodes_per_unit=4):
     r"""Solve eq:cont integ eq for Γ(n), 0 < n <= n_max.
 
     Parameters
@@ -507,7 +501,7 @@ def solve_continuous(g, nmax=math.inf, *, tol=1e-11, order=30, rtol=1e-16, nodes
         Γ = √(π/2) n³ exactly).
     tol : float
         Largest acceptable max relative residual of the integral equation at the nodes.
-    order, rtol : int, float
+    taylor_order, rtol : int, float
         Taylor order and per-step relative tolerance of the universal trajectory
         (lower them only to study convergence).
     nodes_per_unit : int
@@ -526,12 +520,13 @@ def solve_continuous(g, nmax=math.inf, *, tol=1e-11, order=30, rtol=1e-16, nodes
         If the re-evaluated residual exceeds ``tol`` (carries the residual).
     """
     g, nmax = _check_g_nmax(g, nmax)
+    tol = check_tol(tol)
     finite = math.isfinite(nmax)
     z0 = None
     if not finite and g == 0:
         branch, tau0, iters, gn = "critical", 0.0, 0, 0.0
     elif not finite:
-        b = _float_branch(1, order, rtol)
+        b = _float_branch(1, taylor_order, rtol)
         branch, tau0, iters, gn = "no-cutoff", -b.log_c, 0, math.inf  # Γ -> g n⁴: u = c e^τ = g n
     else:
         gn = g * nmax
@@ -540,12 +535,12 @@ def solve_continuous(g, nmax=math.inf, *, tol=1e-11, order=30, rtol=1e-16, nodes
         else:
             sign = 1 if gn > GAMMA_C else -1
             branch = "upper" if sign > 0 else "lower"
-            b = _float_branch(sign, order, rtol)
+            b = _float_branch(sign, taylor_order, rtol)
             tau0, z0, iters = b.find_tau(4 * gn)
             if tau0 is None:  # exactly at the fixed point within rounding
                 branch, tau0, z0 = "critical", 0.0, None
-    sol = ContinuousSolution(g, nmax, gn, branch, np.empty(0), np.empty(0), 0.0, iters, True, "",
-                             tau0, z0, order, rtol)
+    sol = ContinuousSolution(g, nmax, gn, branch, np.empty(0), np.empty(0), 0.0, iters, "",
+                             tau0, z0, taylor_order, rtol)
     # residual nodes in t = ln(n/n_ref): from deep in the n³ region to the cut-off (or the n⁴ tail)
     if finite:
         t_lo = min(-12.0, -math.log(max(gn, 1e-300)) - 12.0) if gn > 0 else -12.0
@@ -567,14 +562,11 @@ def solve_continuous(g, nmax=math.inf, *, tol=1e-11, order=30, rtol=1e-16, nodes
     else:
         res = _residual(sol, forcing, t_nodes, finite)
     values = sol.gamma(n_nodes)
-    converged = res <= tol
-    msg = (f"converged: residual {res:.2e} <= {tol:.1e}" if converged
-           else f"residual {res:.2e} exceeds tolerance {tol:.1e}")
-    sol = ContinuousSolution(g, nmax, gn, branch, n_nodes, values, res, iters, converged, msg,
-                             tau0, z0, order, rtol)
-    if not converged:
-        raise ConvergenceError(f"continuous SCE solve for g={g!r}, nmax={nmax!r}: {msg}", res, iters)
-    return sol
+    if not res <= tol:
+        raise ConvergenceError(f"continuous SCE solve for g={g!r}, nmax={nmax!r}: residual {res:.2e} exceeds "
+                               f"tolerance {tol:.1e}", res, iters)
+    return ContinuousSolution(g, nmax, gn, branch, n_nodes, values, res, iters,
+                              f"converged: residual {res:.2e} <= {tol:.1e}", tau0, z0, taylor_order, rtol)
 
 
 # --------------------------------------------------------------------------------------
