@@ -60,7 +60,7 @@ def harmonic_means(mode_gamma: np.ndarray, nmax: int) -> tuple[np.ndarray, np.nd
 
 
 def _lines(name, sol, g, nmax) -> TheoryLines:
-    mg = CompactLattice(nmax).from_full_plane(sol.gamma)
+    mg = CompactLattice(nmax).from_full_plane(sol.values)
     sh, cl = harmonic_means(mg, nmax)
     return TheoryLines(name, float(g), int(nmax), mg, sh, cl, float(sol.residual))
 
@@ -110,12 +110,9 @@ def lattice_theories(g, nmax) -> dict:
     per-mode Γ_n in the compact layout (``*_mode``, NaN at n = 0), with the solvers' residuals."""
     a = solve_lattice(g, nmax, "box")
     b = solve_screened_lattice(g, nmax, "box")
-    for s, name in ((a, "SCE"), (b, "SCSA")):
-        if not s.converged:  # the solvers raise ConvergenceError; this is belt and braces
-            raise RuntimeError(f"{name} lattice solver did not converge: {s.message}")
     lat = CompactLattice(nmax)
     return dict(sce=np.asarray(a.shell, float), scsa=np.asarray(b.shell, float),
-                sce_mode=lat.from_full_plane(a.gamma, np.nan), scsa_mode=lat.from_full_plane(b.gamma, np.nan),
+                sce_mode=lat.from_full_plane(a.values, np.nan), scsa_mode=lat.from_full_plane(b.values, np.nan),
                 sce_residual=float(a.residual), scsa_residual=float(b.residual))
 
 

@@ -167,7 +167,7 @@ class CompactLattice:
 
 @lru_cache(maxsize=32)
 def _gamma_sce(g: float, nmax: int) -> np.ndarray:
-    gam = CompactLattice(nmax).from_full_plane(solve_lattice(g, nmax, "box").gamma)
+    gam = CompactLattice(nmax).from_full_plane(solve_lattice(g, nmax, "box").values)
     gam.flags.writeable = False
     return gam
 
