@@ -1,14 +1,17 @@
 """Symbolic derivation checks of Steinbock & Katzav, "Thermally driven elastic membranes
-are quasi-linear across all scales" (issue 4).
+are quasi-linear across all scales".
 
 Every check *derives* a result of the paper from the model's definitions (integrate,
 expand, substitute, solve, enumerate) and compares it with what the paper states.
 Where the paper is loose or wrong, the check derives the correct result and says so
 in its PASS line ("paper states X; derived Y"); derivations are never bent to match.
 
-Usage (from the repository root)::
+Usage (from any directory once the package is installed; from the repository root otherwise)::
 
     python -m derivations          # one line per claim, then "N passed, M failed"
+    sce-derivations                # the same (console script)
+
+The checks only compute and print: nothing is written to disk.
 
 Registry: a module defines ``@claim("<eq label>")`` functions.  A claim returns the
 one-line description of what was derived (PASS), or raises :class:`ClaimFailed` with

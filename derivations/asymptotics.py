@@ -204,7 +204,7 @@ def ode_form():
     return ("with y = Gamma/n^3, t = ln(n/n_max) the integrals are convolutions with e^{-3(t-s)} (s<t), e^{t-s} (s>t); "
             "(d/dt+3)(d/dt-1) gives y'' + 2y' - 3y + (3pi/2)/y = 0, y'(0) + 3y(0) = 4 gamma (= Gamma'(n_max) = 4g n_max^3), "
             "y -> sqrt(pi/2) as t -> -inf; linearisation exponents -1 +- sqrt(7); at gamma_c the fixed point solves it. "
-            "Beyond the paper. Correction to the brief: no O(n) term (e^t is not a linearised solution), "
+            "Beyond the paper. No O(n) term (e^t is not a linearised solution), "
             "Gamma/n^3 = sqrt(pi/2) + c n^(sqrt7-1) + O(n^(2(sqrt7-1))); shooting solutions for gamma = 0.5, 2, 10 satisfy "
             f"eq:cont integ eq by quadrature to {worst:.1e}")
 

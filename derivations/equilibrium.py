@@ -1,4 +1,4 @@
-"""The initial-decay identity of equilibrium overdamped dynamics (NOTES.md, issue 5).
+"""The initial-decay identity of equilibrium overdamped dynamics (docs/numerics.md, "Gradient flow and equilibrium").
 
 For dxi = -dE/dxi^* dt + dW with E|dW|^2 = dt (d/dxi^* = (d_u + i d_v)/2 for xi = u + i v), the
 stationary density is exp(-2E), and C(t) = <xi(t) xi^*(0)> has C'(0+) = -<xi^* dE/dxi^*> (Ito:
@@ -17,7 +17,7 @@ def wirtinger_conj(E):
     return (sp.diff(E, u) + sp.I * sp.diff(E, v)) / 2
 
 
-@claim("initial decay identity (NOTES)")
+@claim("initial decay identity")
 def initial_decay():
     E = sp.Function("E")(u, v, w)  # any energy; w stands for all the other modes
     p = sp.exp(-2 * E)

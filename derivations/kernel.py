@@ -100,7 +100,7 @@ def fvk_kernel():
 
 
 def _energy_gradient_check(nmax=1, g=Fraction(1, 3)):
-    """On the lattice |n_i| <= nmax: -dE/dxi_n^* (E of NOTES.md) equals the eq:langevin equ nondim drift."""
+    """On the lattice |n_i| <= nmax: -dE/dxi_n^* (E of docs/numerics.md, "Gradient flow and equilibrium") equals the eq:langevin equ nondim drift."""
     modes = square_lattice(nmax)
     sym = {m: sp.Symbol(f"z_{m[0]}_{m[1]}".replace("-", "m")) for m in modes}
     gq = sp.Rational(g.numerator, g.denominator)
@@ -131,7 +131,7 @@ def _energy_gradient_check(nmax=1, g=Fraction(1, 3)):
     return bad, len(modes)
 
 
-@claim("eq:V (gradient form, NOTES)")
+@claim("eq:V (gradient form)")
 def gradient_form():
     bad, nm = _energy_gradient_check()
     require(not bad, f"mismatch at {bad}", "dE/dxi_n^* = g|n|^4 xi_n + 1/2 sum V xi xi xi")

@@ -74,10 +74,10 @@ def cont_integ_eq():
     high = sp.Rational(1, 2) * q**4 * k**5 / Gc(k) * gt.subs({an: q, aell: k})
     require(sp.simplify(low - 3 * sp.pi / 8 * k**5 / Gc(k)) == 0, low, "(3pi/8) k^5/Gamma(k) on k < q")
     require(sp.simplify(high - 3 * sp.pi / 8 * q**4 * k / Gc(k)) == 0, high, "(3pi/8) q^4 k/Gamma(k) on k > q")
-    # back to discrete-frequency units (NOTES form): Gamma_n = L^3 Gamma(n/L), k = kappa/L
+    # back to discrete-frequency units (the form sce solves): Gamma_n = L^3 Gamma(n/L), k = kappa/L
     kap, nn = sp.symbols("kappa n", positive=True)
     term = L**3 * (3 * sp.pi / 8) * (kap / L) ** 5 / (sp.Symbol("Gn") / L**3) / L  # dk = dkappa / L
     require(sp.simplify(sp.powsimp(term / (3 * sp.pi / 8 * kap**5 / sp.Symbol("Gn")))) == 1, term, "L-independent")
     return ("Gamma_n = L^nu Gamma(q): the linear term scales as L^(4-nu), the Riemann sum as L^(6-2nu), so nu = 3 "
             "and the coefficient is Lg; polar coordinates and the derived angular integral give "
-            "(3pi/8)[int_0^q k^5/Gamma + q^4 int_q^qmax k/Gamma]; the same equation holds in n-units with g (NOTES form)")
+            "(3pi/8)[int_0^q k^5/Gamma + q^4 int_q^qmax k/Gamma]; the same equation holds in n-units with g")

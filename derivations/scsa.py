@@ -1,4 +1,5 @@
-"""SCSA groundwork (issue 8, derivation part): from the energy of NOTES.md,
+"""SCSA groundwork: from the energy whose gradient flow is eq:langevin equ nondim
+(docs/numerics.md, "Gradient flow and equilibrium"),
     E = 1/2 sum_n g|n|^4 |xi_n|^2 + 1/8 sum_m |S_m|^2/|m|^4,  S_m = sum_{a+b=m} |a x b|^2 xi_a xi_b,
 with stationary density exp(-2E) = exp(-H0 - 1/2 sum_m V_m S_m S_-m), V_m = 1/(2|m|^4):
  (i)  the Gaussian variational (Hartree-Fock) step gives eq:disc integ eq;
@@ -302,7 +303,7 @@ def rpa_screening():
         rows.append(f"{name}: bubble {b_ex} = {b_sc}, missing N^0 part {vert} = {float(vert / ex[1][2]):.1%} of G2")
     return ("<S_m S_-m> = 2 sum |a x b|^4 G_a G_b = (1/2) sum |a x m|^4/(Gamma_a Gamma_{m-a}) (brute force, 3x3); "
             "V/(1+V chi0) with V = 1/(2|m|^4) gives 1/2 |n x l|^4/(Gamma_l[|n-l|^4 + P]) with P = chi0/2 = "
-            "(1/4) sum |a x m|^4/(Gamma_a Gamma_{m-a}): the brief's prefactors are right. Exact perturbation series "
+            "(1/4) sum |a x m|^4/(Gamma_a Gamma_{m-a}): the prefactors of the screened equation are right. Exact perturbation series "
             "of G_n = <|xi_n|^2> (brute-force moments, N-component field, anisotropic bare couplings): O(lambda) equal; "
             "the N-linear (bubble-chain) O(lambda^2) coefficient equals the screened formula's exactly; the "
             "N-independent O(lambda^2) remainder (vertex corrections) is absent from the screened formula, as in any "
