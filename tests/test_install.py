@@ -43,12 +43,6 @@ REQUIRED = (
     "sce-validate --help",
 )
 
-# `python -m validation COMMAND` and `sce-validate` need the validation package's command-line
-# module (validation/__main__.py, entry point validation.cli:main); in a checkout without it these
-# commands are skipped, with this reason, instead of failing.
-VALIDATION_CLI = (ROOT / "validation" / "__main__.py").exists()
-NO_VALIDATION_CLI = "validation/__main__.py (python -m validation, sce-validate) is not in this checkout"
-
 _PACKAGE_COMMAND = re.compile(r"^(python -m (sce|validation|derivations)\b|sce-)")
 
 
@@ -65,10 +59,6 @@ def readme_commands(text: str = README) -> list[str]:
 
 
 COMMANDS = readme_commands()
-
-
-def _needs_validation_cli(cmd: str) -> bool:
-    return cmd.startswith(("python -m validation", "sce-validate"))
 
 
 def _snapshot(dirs) -> dict:
@@ -201,8 +191,6 @@ CHECKS = {
 @pytest.mark.parametrize("cmd", COMMANDS)
 def test_readme_command(installed, cmd):
     """The README's command, run from an empty directory outside the checkout on the fresh install."""
-    if _needs_validation_cli(cmd) and not VALIDATION_CLI:
-        pytest.skip(NO_VALIDATION_CLI)
     run = installed[0]
     out = run(cmd)
     assert out.returncode == 0, f"{cmd}: exit {out.returncode}\n{out.stderr}"
@@ -217,9 +205,8 @@ def test_readme_command(installed, cmd):
 def test_bad_input_is_one_line_exit_2(installed):
     """A user's mistake, through each console script: one line on stderr, exit status 2."""
     run = installed[0]
-    cmds = ["sce-solve --g -1", "sce-derivations --no-such-option"]
-    if VALIDATION_CLI:
-        cmds += ["sce-validate simulate --g 0.5", "sce-validate no-such-command"]
+    cmds = ["sce-solve --g -1", "sce-derivations --no-such-option",
+            "sce-validate simulate --g 0.5", "sce-validate no-such-command"]
     for cmd in cmds:
         out = run(cmd)
         assert out.returncode == 2, f"{cmd}: exit {out.returncode}\n{out.stderr}"
@@ -232,8 +219,7 @@ def test_commands_write_nothing(installed):
     run, purelib, work = installed
     before = _snapshot(purelib / p for p in PACKAGES)
     for cmd in COMMANDS + ["sce-solve --g 0.1 --nmax 20 --json"]:
-        if not (_needs_validation_cli(cmd) and not VALIDATION_CLI):
-            run(cmd)
+        run(cmd)
     assert list(work.iterdir()) == []
     assert _snapshot(purelib / p for p in PACKAGES) == before
 
