@@ -1,13 +1,14 @@
-"""The validation report (issues 7, 8): its numbers, its exact sampler, its cache and executors.
+"""The validation report: its numbers, its exact sampler, its cache and executors.
 
-Fast tests: the fit and averaging helpers against independent computations, the HMC sampler
-against the exact linear stationary state and against a finite-difference gradient, resume
+The fit, interpolation, preference and averaging helpers of validation.report.analysis against
+independent computations, the HMC sampler against the exact linear stationary state and against
+a finite-difference gradient, resume
 identity, a tiny end-to-end report whose files and numbers are checked (theory columns against
 an independent solve, sim/theory ratios against the CSV, the words against the table, HMC
 statics against the Langevin statics within their errors, the exact initial-slope identity),
 a cached rerun that runs no simulation and reproduces every number, a dask LocalCluster giving
-the same numbers as the process pool, and the CLI's bad-input handling.
-Slow: the --quick report itself.
+the same numbers as the process pool, the CLI's bad-input handling, and the --quick report
+itself, end to end in a subprocess.
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ import numpy as np
 import pytest
 
 from validation import report as REP
+from validation.report import analysis as AN
 from validation import report_hmc as H
 from validation import report_runs as RR
 from validation.ensemble import InlineExecutor
@@ -33,26 +35,93 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 
 # ------------------------------------------------------------------------------------------
-def test_wls_recovers_exact_and_matches_analysis():
+def test_weighted_fit_recovers_exact_and_matches_analysis():
     from sce.analysis import fit_cubic_quartic
 
     n = np.arange(1, 21, dtype=float)
     C, A = 1.3, -0.02
     y = C * n**3 + A * n**4
-    c, a, ce, ae, chi = REP.wls_cubic_quartic(n, y, 0.01 * y)
-    assert abs(c - C) < 1e-10 and abs(a - A) < 1e-12 and chi < 1e-16
+    f = AN.weighted_fit(n, y, 0.01 * y)
+    assert abs(f.C - C) < 1e-10 and abs(f.A - A) < 1e-12 and f.chi2_dof < 1e-16
     # with noise and relative weights: the same estimator as sce.analysis
     rng = np.random.default_rng(3)
     yn = y * (1 + 0.03 * rng.standard_normal(n.size))
-    c, a, *_ = REP.wls_cubic_quartic(n, yn, None)
-    f = fit_cubic_quartic(n, yn)
-    assert abs(c - f.C) < 1e-10 * abs(f.C) and abs(a - f.A) < 1e-10 * abs(f.C)
+    f = AN.weighted_fit(n, yn, None)
+    ref = fit_cubic_quartic(n, yn)
+    assert abs(f.C - ref.C) < 1e-10 * abs(ref.C) and abs(f.A - ref.A) < 1e-10 * abs(ref.C)
+    assert math.isnan(f.C_err) and math.isnan(f.A_err)  # no data errors, no propagated errors
+    # χ²/dof of relative least squares against a direct sum
+    assert abs(f.chi2_dof - np.sum(((f.C * n**3 + f.A * n**4 - yn) / yn) ** 2) / 18) < 1e-12 * f.chi2_dof
     # propagated errors: against the spread over many noisy refits (statistical, 20% tolerance
     # on a standard deviation estimated from 400 fits: its own s.e. is ~3.5%)
     s = 0.02 * y
-    fits = np.array([REP.wls_cubic_quartic(n, y + s * rng.standard_normal(n.size), s)[:4] for _ in range(400)])
-    assert abs(fits[:, 0].std() / fits[0, 2] - 1) < 0.2
-    assert abs(fits[:, 1].std() / fits[0, 3] - 1) < 0.2
+    fits = [AN.weighted_fit(n, y + s * rng.standard_normal(n.size), s) for _ in range(400)]
+    assert abs(np.std([f.C for f in fits]) / fits[0].C_err - 1) < 0.2
+    assert abs(np.std([f.A for f in fits]) / fits[0].A_err - 1) < 0.2
+
+
+def test_weighted_fit_drops_unusable_points():
+    n = np.arange(1, 9, dtype=float)
+    y = 0.7 * n**3 + 0.1 * n**4
+    bad = y.copy()
+    bad[[2, 5]] = [np.nan, -1.0]  # a missing and a non-positive Γ are left out of the fit
+    sig = 0.01 * y
+    f, ref = AN.weighted_fit(n, bad, sig), AN.weighted_fit(np.delete(n, [2, 5]), np.delete(y, [2, 5]),
+                                                            np.delete(sig, [2, 5]))
+    assert (f.C, f.A, f.C_err, f.A_err) == (ref.C, ref.A, ref.C_err, ref.A_err)
+    # a non-finite σ among the kept points: relative least squares instead
+    sig[0] = np.nan
+    assert math.isnan(AN.weighted_fit(n, y, sig).C_err)
+    assert all(math.isnan(x) for x in vars(AN.weighted_fit(n[:1], y[:1], sig[:1])).values())
+
+
+def test_interp_columns_is_np_interp_per_column(rng):
+    t = np.cumsum(rng.uniform(0.1, 1.0, 12))
+    C = rng.standard_normal((12, 7))
+    t0 = np.array([t[0], t[3], 0.5 * (t[4] + t[5]), t[-1], t[0] - 1, t[-1] + 1, np.nan])
+    got = AN.interp_columns(t, C, t0)
+    for k in range(4):
+        assert got[k] == np.interp(t0[k], t, C[:, k])  # bit for bit
+    assert np.all(np.isnan(got[4:]))
+
+
+def test_exponential_fit_exact_and_against_polyfit(rng):
+    t = np.concatenate([np.arange(16) * 0.05, 0.8 + np.arange(1, 9) * 0.1])  # uneven, like multiple-tau lags
+    G, a = np.array([1.5, 4.0]), np.array([-0.1, 0.2])
+    C = np.exp(a - G * t[:, None])
+    fa, fG = AN.exponential_fit(t, C, G, (0.0, 2.0))
+    assert np.allclose(fG, G, rtol=1e-12) and np.allclose(fa, a, atol=1e-12)
+    # noisy: the same line as an independent weighted polyfit of ln C over the window
+    Cn = C * np.exp(0.02 * rng.standard_normal(C.shape))
+    fa, fG = AN.exponential_fit(t, Cn, G, (0.0, 2.0))
+    sp = np.gradient(t)  # half the distance to the two neighbours; the first lag half, the last full spacing
+    sp[0] *= 0.5
+    for k in range(2):
+        m = t <= 2.0 / G[k]
+        slope, icpt = np.polyfit(t[m], np.log(Cn[m, k]), 1, w=np.sqrt(sp[m]))
+        assert abs(fG[k] + slope) < 1e-10 * G[k] and abs(fa[k] - icpt) < 1e-10
+
+
+def _pair(ra, ea, rb, eb):
+    """A GResult stand-in with SCE and SCSA static ratios (ra ± ea, rb ± eb) per shell."""
+    from types import SimpleNamespace
+
+    th = {nm: SimpleNamespace(static_ratio=AN.Estimate(np.array(r, float), np.array(e, float)))
+          for nm, r, e in (("SCE", ra, ea), ("SCSA", rb, eb))}
+    return SimpleNamespace(theories=th)
+
+
+def test_favour_counts():
+    # shell 1: SCE closer by far; 2: SCSA closer by far; 3: the predictions differ by < 2σ;
+    # 4: SCSA is unknown; 5: the SCE error unknown (0 is used), SCSA closer
+    gr = _pair([1.0, 0.5, 1.01, 1.0, 0.9], [0.01, 0.01, 0.01, 0.01, np.nan],
+               [0.5, 1.0, 1.0, np.nan, 1.0], [0.01, 0.01, 0.01, 0.01, 0.01])
+    p = AN.favour(gr, "s")
+    assert p.counts == {"SCE": 1, "SCSA": 2, "neither": 1}
+    assert list(p.second_wins) == [1, 4]
+    one = _pair([1.0], [0.1], [1.0], [0.1])
+    del one.theories["SCSA"]
+    assert AN.favour(one, "s") is None
 
 
 def test_harmonic_means_against_direct_loop():
@@ -91,7 +160,8 @@ def test_sce_lines_match_solver_shells():
 
 # ------------------------------------------------------------------------------------------
 def test_hmc_force_is_minus_gradient_of_energy(rng):
-    """dE along a Hermitian direction δ equals -Σ w Re(conj(F) δ) (NOTES.md convention)."""
+    """dE along a Hermitian direction δ equals -Σ w Re(conj(F) δ) (the force is −∂E/∂conj(ξ) with
+    the rfft layout weights w, docs/numerics.md "rfft layout weights")."""
     lat, model, mass, v0 = H._setup(0.2, 4, "exact")
     from validation.noise import gaussian_field
 
@@ -198,7 +268,7 @@ def test_tiny_report_statics_numbers(tiny_report):
         assert np.all(np.isfinite(ge)) and np.all(ge > 0)
         assert np.allclose(gsce, sol.shell, rtol=1e-9)
         assert np.allclose(ratio, gs / gsce, rtol=1e-12)
-        assert ge[0] / gs[0] < 0.05  # the issue's bar for Γ_stat at n = 1
+        assert ge[0] / gs[0] < 0.05  # the report's bar: 5 % s.e. on Γ_stat at n = 1
     # the §6 markdown table parses and agrees with the CSV
     tab = _table_rows(md, "| g | shell n | Γ_stat (sim)")
     assert tab
@@ -316,7 +386,7 @@ def test_cli_bad_input(tmp_path, args):
 
 
 def test_quick_report(tmp_path):
-    """The --quick report (~1 min on two idle cores; budget 5 min): files and numbers."""
+    """The --quick report end to end: its files, and Γ_stat at n = 1 within the 5 % bar."""
     out = str(tmp_path / "q")
     p = subprocess.run([sys.executable, "-m", "validation.report", "--quick", "--out", out, "--no-progress"],
                        cwd=ROOT, capture_output=True, text=True, timeout=900)

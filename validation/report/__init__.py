@@ -1,0 +1,165 @@
+"""The validation report: sec:simulations of the paper regenerated, with the solved SCE (and the
+screened SCSA) drawn beside the simulation, and the theories' errors measured.
+
+    python -m validation.report --out DIR [--quick] [--g LIST] [--nmax N] [--workers W]
+                                [--scheduler ADDRESS] [--seed S] [--statics hmc|langevin]
+                                [--dry-run] [--no-progress]
+
+writes DIR/report.md, PNG figures and CSV tables beside it, and caches every simulation in
+DIR/cache/ (keyed by its parameters: a rerun only redraws, an interrupted run resumes).
+
+Contents (figure numbers as in the paper): Fig. 1 static structure factor (eq:static fit fits,
+n^-3/n^-4 guides, SCE discrete-shell and continuous lines, SCSA); Fig. 2 C_n(t) at g = 0.5 with
+exponential fits; Fig. 3 Γ_dyn (eq:Gamma fit); Fig. 4 Γ_dyn/Γ_stat per exact |n|² class with the
+initial decay rate (= Γ_stat exactly) and the departure of C(t) from one exponential; Fig. 5
+C(g), A(g) with eq:A heuristic; Fig. 6 the theories' accuracy, sim/theory per shell; a table of
+every run. All verdicts in the text are generated from the numbers.
+
+Simulations: dynamics from the Langevin simulator (``validation.simulate``, ETD with the SCE
+operator, exact dealiasing, dt = ``validation.coarse_dt``); statics by default from exact Hybrid Monte
+Carlo of the same equilibrium density exp(-2E) (``validation.report_hmc``: no time-step bias, and the
+only way to reach a 5% error on Γ_stat at n = 1 for small g within the budget), with the Langevin
+statics shown beside it as a check of the dynamics' dt bias (docs/numerics.md, "Time-step bias").
+
+Modules: ``plan`` (the runs and their cache keys), ``analysis`` (the typed numbers), ``figures``,
+``text`` (report.md), ``tables`` (the CSVs); this package runs them (:func:`build_report`) and is
+the command line (:func:`main`).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+from sce.cli_util import ArgumentParser
+
+from .. import report_runs as RR
+from .analysis import QI_MAX_GDT, GResult, analyse
+from .figures import draw_all, n_cont
+from .plan import FIT_WINDOW, FULL_G, FULL_NMAX, MS_PER_UNIT, QUICK_G, QUICK_NMAX, plan, projected_cost
+from .tables import runs_rows, write_tables
+from .text import report_text
+
+__all__ = ["QUICK_G", "QUICK_NMAX", "FULL_G", "FULL_NMAX", "FIT_WINDOW", "QI_MAX_GDT", "MS_PER_UNIT",
+           "GResult", "plan", "projected_cost", "analyse", "build_report", "add_arguments", "run", "main"]
+
+PROG = "validation.report"
+
+
+def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, seed=2024,
+                 statics="hmc", progress=True, tiny=False, argv=(), executor=None):
+    """Run (or load from DIR/cache) the plan, analyse, draw, write the CSVs and DIR/report.md.
+    Returns the list of GResult, one per g."""
+    from sce.analysis import regime
+
+    from ..ensemble import InlineExecutor
+    from ..report_theory import cached_theories
+
+    t0 = time.perf_counter()
+    os.makedirs(outdir, exist_ok=True)
+    cache = os.path.join(outdir, "cache")
+    runs = plan(gs, nmax, quick=quick, seed=seed, statics=statics, tiny=tiny)
+    closer = lambda: None  # noqa: E731
+    if executor is None:
+        executor, closer = RR.make_executor(workers, scheduler)
+    try:
+        parallel = not isinstance(executor, InlineExecutor)  # threads only help with real workers
+        got = RR.execute(runs, cache, executor, parallel=parallel, progress=progress)
+    finally:
+        closer()
+    results, missing_all = [], {}
+    for g in gs:
+        g = float(g)
+        lr = next(r for r in runs if r.g == g and r.kind == "langevin")
+        hr = [r for r in runs if r.g == g and r.kind == "hmc"]
+        L, Lm = got[RR.run_key(lr)]
+        H, Hm = got[RR.run_key(hr[0])] if hr else (None, None)
+        th, miss, cont = cached_theories(g, nmax, cache, n_cont(nmax))
+        missing_all.update(miss)
+        results.append(analyse(g, nmax, regime(g, nmax), L, Lm, H, Hm, th, miss, cont))
+    names = [nm for nm in ("SCE", "SCSA") if all(nm in gr.theories for gr in results)]
+    missing_names = {nm: why for nm, why in missing_all.items() if nm not in names}
+    draw_all(outdir, results, names)
+    runs_table = runs_rows(runs, got)
+    write_tables(outdir, results, names, runs_table)
+    text = report_text(results, names, missing_names, runs_table, list(argv), time.perf_counter() - t0)
+    with open(os.path.join(outdir, "report.md"), "w") as fh:
+        fh.write(text)
+    return results
+
+
+# ------------------------------------------------------------------------------------------
+def _glist(s):
+    try:
+        v = [float(x) for x in s.replace(",", " ").split()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--g must be a list of numbers, got {s!r}") from None
+    if not v or any(not math.isfinite(x) or x <= 0 for x in v):
+        raise argparse.ArgumentTypeError(f"--g values must be finite and > 0, got {s!r}")
+    return tuple(v)
+
+
+def add_arguments(p):
+    """The report's options on parser p."""
+    p.add_argument("--out", required=True, help="output directory (report.md, figures, cache/)")
+    p.add_argument("--quick", action="store_true", help=f"g = {QUICK_G}, n_max = {QUICK_NMAX}, short runs")
+    p.add_argument("--g", type=_glist, default=None,
+                   help=f"comma-separated couplings g (eq:g definition); default {FULL_G}")
+    p.add_argument("--nmax", type=int, default=None, help=f"cut-off n_max >= 2; default {FULL_NMAX}")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
+    p.add_argument("--seed", type=int, default=2024, help="base seed of the realizations (default 2024)")
+    p.add_argument("--statics", choices=["hmc", "langevin"], default="hmc",
+                   help="sampler of the statics: exact HMC (default) or the Langevin dynamics runs")
+    p.add_argument("--dry-run", action="store_true", help="print the plan and its projected cost")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)
+    return p
+
+
+def _fail(message) -> int:
+    sys.stderr.write(f"{PROG}: error: {message}\n")
+    return 2
+
+
+def _print_plan(runs, workers):
+    for r in runs:
+        s = RR.resolved(r)
+        print(f"{r.kind:8s} g={r.g:<6g} nmax={r.nmax} units={RR.work_units(r):.3g} "
+              + (f"dt={s['dt']:.3g} steps={s['steps']} burn={s['burn_in_steps']} R={s['realizations']}"
+                 if r.kind == "langevin" else f"traj={s['trajectories']} R={s['realizations']}"))
+    cost = projected_cost(runs)
+    print(f"projected: {cost:.0f} core-s ({MS_PER_UNIT['langevin']:g} ms per Langevin realization-step, "
+          f"{MS_PER_UNIT['hmc']:g} ms per HMC force at n_max = 20 on an unshared machine, scaled by grid "
+          f"area), i.e. {cost / max(workers, 1) / 60:.1f} min on {workers} workers")
+
+
+def run(args, argv=()) -> int:
+    """Run the report for parsed `args` (see add_arguments); argv is the command line quoted in
+    report.md. Returns the exit status: 0, or 2 with a one-line message on stderr."""
+    gs = args.g or (QUICK_G if args.quick or args.tiny else FULL_G)
+    nmax = args.nmax or (QUICK_NMAX if args.quick or args.tiny else FULL_NMAX)
+    if nmax < 2:
+        return _fail(f"--nmax must be an integer >= 2, got {nmax}")
+    if args.workers < 1:
+        return _fail(f"--workers must be >= 1, got {args.workers}")
+    try:
+        if args.dry_run:
+            _print_plan(plan(gs, nmax, quick=args.quick, seed=args.seed, statics=args.statics, tiny=args.tiny),
+                        args.workers)
+            return 0
+        build_report(args.out, gs, nmax, quick=args.quick, workers=args.workers, scheduler=args.scheduler,
+                     seed=args.seed, statics=args.statics, progress=not args.no_progress, tiny=args.tiny,
+                     argv=argv)
+    except (ValueError, RuntimeError) as e:
+        return _fail(e)
+    return 0
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    p = ArgumentParser(prog=PROG, usage="python -m validation.report --out DIR [options]",
+                       description=__doc__.split("\n\n")[0])
+    return run(add_arguments(p).parse_args(argv), argv)
