@@ -102,6 +102,13 @@ def test_exponential_fit_exact_and_against_polyfit(rng):
         assert abs(fG[k] + slope) < 1e-10 * G[k] and abs(fa[k] - icpt) < 1e-10
 
 
+def test_weighted_mean_exact():
+    m = AN.weighted_mean(np.array([1.0, 4.0, np.nan, 7.0]), np.array([1.0, 2.0, 1.0, np.inf]))
+    assert abs(m.value - (1 + 4 / 4) / (1 + 1 / 4)) < 1e-15 and abs(m.err - (1 + 1 / 4) ** -0.5) < 1e-15
+    assert all(math.isnan(x) for x in (AN.weighted_mean(np.array([np.nan]), np.array([1.0])).value,
+                                       AN.weighted_mean(np.array([1.0]), np.array([np.nan])).err))
+
+
 def _pair(ra, ea, rb, eb):
     """A GResult stand-in with SCE and SCSA static ratios (ra ± ea, rb ± eb) per shell."""
     from types import SimpleNamespace
