@@ -113,8 +113,8 @@ def _pair(ra, ea, rb, eb):
     """A GResult stand-in with SCE and SCSA static ratios (ra ± ea, rb ± eb) per shell."""
     from types import SimpleNamespace
 
-    th = {nm: SimpleNamespace(static_ratio=AN.Estimate(np.array(r, float), np.array(e, float)))
-          for nm, r, e in (("SCE", ra, ea), ("SCSA", rb, eb))}
+    th = {nm: AN.TheoryComparison(nm, None, None, None, None, AN.Estimate(np.array(r, float), np.array(e, float)),
+                                  None) for nm, r, e in (("SCE", ra, ea), ("SCSA", rb, eb))}
     return SimpleNamespace(theories=th)
 
 

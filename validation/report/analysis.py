@@ -102,6 +102,10 @@ class TheoryComparison:
     static_ratio: Estimate
     dynamic_ratio: Estimate
 
+    def ratio(self, kind) -> Estimate:
+        """sim/theory per shell (kind "s", statics) or per class (kind "d", dynamics)."""
+        return self.static_ratio if kind == "s" else self.dynamic_ratio
+
 
 @dataclass(frozen=True)
 class GResult:
@@ -277,8 +281,7 @@ def favour(gr: GResult, kind, names=("SCE", "SCSA"), nsig=2.0):
     a, b = names
     if a not in gr.theories or b not in gr.theories:
         return None
-    pick = (lambda c: c.static_ratio) if kind == "s" else (lambda c: c.dynamic_ratio)
-    ra, rb = pick(gr.theories[a]), pick(gr.theories[b])
+    ra, rb = gr.theories[a].ratio(kind), gr.theories[b].ratio(kind)
     fin = np.isfinite(ra.value) & np.isfinite(rb.value)
     da, db = np.abs(ra.value - 1), np.abs(rb.value - 1)
     # the larger of the two errors (the first where the second is not larger), 0 if the first is unknown

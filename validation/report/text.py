@@ -366,9 +366,8 @@ def _preference_words(results, a, b):
             if pref is None:
                 continue
             cnt, wb = pref.counts, pref.second_wins
-            pick = (lambda c: c.static_ratio) if kind == "s" else (lambda c: c.dynamic_ratio)
-            ma = 100 * np.nanmedian(np.abs(pick(gr.theories[a]).value - 1))
-            mb = 100 * np.nanmedian(np.abs(pick(gr.theories[b]).value - 1))
+            ma = 100 * np.nanmedian(np.abs(gr.theories[a].ratio(kind).value - 1))
+            mb = 100 * np.nanmedian(np.abs(gr.theories[b].ratio(kind).value - 1))
             desc = (f"g = {gr.g:g}: {b} closer at {cnt[b]}, {a} closer at {cnt[a]}, indistinguishable at "
                     f"{cnt['neither']} (median |sim/theory − 1|: {a} {ma:.2g} %, {b} {mb:.2g} %)")
             if wb.size and kind == "s":
