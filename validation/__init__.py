@@ -7,7 +7,7 @@ Layers (nothing imports from a layer above it):
 * `validation.bridge` (the theories on the simulated lattice), `validation.api` (`build_spec`,
   `simulate`, their spec and result types), `validation.io` (result files),
   `validation.richardson` (the time-step extrapolation);
-* `validation.verdict`, `validation.report`, `validation.report_runs`;
+* `validation.verdict`, `validation.report` (plan, cache, analysis, figures, tables, text);
 * `validation.cli`: ``python -m validation simulate|verdict|report ...`` (``--help`` on each).
 
 >>> from validation import simulate

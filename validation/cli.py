@@ -94,7 +94,8 @@ def run_simulate(a) -> int:
 COMMANDS = {
     "simulate": ("simulate eq:langevin equ nondim", SIMULATE_DESCRIPTION, add_simulate_arguments, run_simulate),
     "verdict": ("simulation vs SCE vs SCSA per shell", verdict.DESCRIPTION, verdict.add_arguments, verdict.run),
-    "report": ("the validation report (Section 5 regenerated)", None, report.add_arguments, report.run),
+    "report": ("the validation report (Section 5 regenerated)", None, report.add_arguments,
+               lambda a: report.run(a, a.command_argv)),  # report.md quotes the command line
 }
 
 
@@ -109,7 +110,9 @@ def parser() -> ArgumentParser:
 
 
 def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     a = parser().parse_args(argv)
+    a.command_argv = argv[1:]
     try:
         return a.run(a)
     except ValueError as e:

@@ -33,9 +33,9 @@ import numpy as np
 
 import sce
 
-from .api import build_spec, simulate
-from .engine import sampler
-from .engine.runner import InlineExecutor, progress_bar
+from ..api import build_spec, simulate
+from ..engine import sampler
+from ..engine.runner import InlineExecutor, progress_bar
 
 #: bump when the report's cached result format or a run's meaning changes
 CACHE_VERSION = 1
