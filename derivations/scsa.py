@@ -158,38 +158,25 @@ def exact_second_order(modes, w, N, n):
     A = {mono(idx[(0, r, 0)], 2): Fraction(1), mono(idx[(0, r, 1)], 2): Fraction(1)}
     cache = {}
 
+    def moment(e):  # E[prod x_i^e_i] of independent centred Gaussians: prod (e_i - 1)!! var_i^(e_i/2)
+        if any(x % 2 for x in e):
+            return 0
+        val = cache.get(e)
+        if val is None:
+            val = Fraction(1)
+            for i, x in enumerate(e):
+                if x:
+                    val *= _dfact(x) * var[i] ** (x // 2)
+            cache[e] = val
+        return val
+
     def E(p):
-        tot = Fraction(0)
-        for e, c in p.items():
-            if any(x % 2 for x in e):
-                continue
-            val = cache.get(e)
-            if val is None:
-                val = Fraction(1)
-                for i, x in enumerate(e):
-                    if x:
-                        val *= _dfact(x) * var[i] ** (x // 2)
-                cache[e] = val
-            tot += c * val
-        return tot
+        return sum((c * moment(e) for e, c in p.items()), Fraction(0))
 
     def E2(p, q):  # E[p q] without forming p q
-        tot = Fraction(0)
         qi = list(q.items())
-        for e1, c1 in p.items():
-            for e2, c2 in qi:
-                e = tuple(x + y for x, y in zip(e1, e2))
-                if any(x % 2 for x in e):
-                    continue
-                val = cache.get(e)
-                if val is None:
-                    val = Fraction(1)
-                    for i, x in enumerate(e):
-                        if x:
-                            val *= _dfact(x) * var[i] ** (x // 2)
-                    cache[e] = val
-                tot += c1 * c2 * val
-        return tot
+        return sum((c1 * c2 * moment(tuple(x + y for x, y in zip(e1, e2)))
+                    for e1, c1 in p.items() for e2, c2 in qi), Fraction(0))
 
     AH = _Poly.mul(A, H)
     eA, eH, eAH, eHH, eAHH = E(A), E(H), E(AH), E2(H, H), E2(AH, H)
