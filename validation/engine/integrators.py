@@ -36,6 +36,10 @@ Lambda_n integrated exactly, including the exact Ornstein-Uhlenbeck noise increm
     C_ETD_BARE / (4 g nmax^4)).
     Dynamics need more: a mode's C(t) is resolved only if Gamma_n dt << 1, so Gamma_dynamic
     of the fastest shells is nan (fewer than 3 lags in the fit window) unless dt is reduced.
+
+Backends: ``step`` updates xi (and scales w) in place in their own array namespace and device
+(`validation.engine.backend`); the rates and factors above are numpy arrays on the host, copied
+once to each namespace and device.
 """
 from __future__ import annotations
 
@@ -43,6 +47,7 @@ import math
 
 import numpy as np
 
+from .backend import HostConstants, device_of, namespace
 from .model import FvKModel
 
 # etd default dt = largest power of 2 <= C(gamma) / Gamma_nl (see module docstring, dt_bias.py)
@@ -139,6 +144,7 @@ class ETD:
         self.sigma = np.sqrt(s2)
         # R = N + (Lambda - g|n|^4) xi, so e^{-x} xi + phi1 R = A xi + phi1 N: one factor for the xi terms
         self.A = self.E1 + self.phi1 * (lam - model.rate)
+        self._consts = HostConstants(A=self.A, phi1=self.phi1, sigma=self.sigma)
 
     @staticmethod
     def dt_constant(g, nmax, operator="sce"):
@@ -160,11 +166,12 @@ class ETD:
         return max(gamma_nl, 1e-300)
 
     def step(self, xi, w):
+        c = self._consts(namespace(xi), device_of(xi))
         r = self.model.nonlinear(xi)
-        r *= self.phi1
-        xi *= self.A
+        r *= c["phi1"]
+        xi *= c["A"]
         xi += r
-        w *= self.sigma
+        w *= c["sigma"]
         xi += w
         return xi
 

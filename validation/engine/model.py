@@ -26,12 +26,18 @@ so xi_0 never enters N, and N_0 = 0 (a x (-a) = 0).
 Energy (docs/numerics.md, "Gradient flow and equilibrium"): the flow is a gradient flow, force_n = -dE/d conj(xi_n) with
     E = 1/2 sum_n g|n|^4 |xi_n|^2 + 1/8 sum_{m != 0} |S_m|^2 / |m|^4,   S = FT[L(xi,xi)],
 sums over the full plane, so the stationary density is proportional to exp(-2E).
+
+Backends (`validation.engine.backend`): every method takes its array namespace and device from
+its input xi (numpy, CuPy, PyTorch, or any array-API library); the model's constants are numpy
+arrays, copied once to each namespace and device. FFTs: ``scipy.fft`` with `workers` threads for
+numpy, the namespace's ``fft`` extension otherwise. float64 / complex128 throughout.
 """
 from __future__ import annotations
 
 import numpy as np
 import scipy.fft as sfft
 
+from .backend import HostConstants, device_of, forward_fft, namespace
 from .lattice import CompactLattice
 
 DEALIAS = ("exact", "aliased")
@@ -54,8 +60,11 @@ class FvKModel:
     g : float >= 0      dimensionless bending rigidity (eq:g definition).
     nmax : int >= 1     lattice half-width.
     dealias : 'exact' | 'aliased'
-    workers : int       threads for scipy.fft.
+    workers : int       threads for scipy.fft (numpy inputs).
     linear : bool       if True, N = 0 (the --linear switch).
+
+    The methods accept xi of shape (..., 2n+1, n+1), complex128, from any array-API namespace,
+    and return arrays of that namespace on xi's device.
     """
 
     def __init__(self, g: float, nmax: int, dealias: str = "exact", workers: int = 1,
@@ -69,112 +78,118 @@ class FvKModel:
         self.M = M = grid_size(n, dealias)
         self.workers = int(workers)
         self.linear = bool(linear)
-        self.rate = self.g * lat.n4  # g|n|^4, the linear decay rates
-        # rows of the lattice inside the padded n_x axis of length M
-        self.rows = np.r_[0:n + 1, M - n:M]
+        self.rate = self.g * lat.n4  # g|n|^4, the linear decay rates (host)
         kx, ky = lat.kx, lat.ky
         # derivative symbols: d_xx -> -kx^2, d_yy -> -ky^2, d_xy -> -kx ky
-        self._dxi = np.stack(np.broadcast_arrays(-kx**2, -ky**2, -kx * ky))[:, None]
+        dxi = np.stack(np.broadcast_arrays(-kx**2, -ky**2, -kx * ky))[:, None]
         # the phi grid: all M rows (|m_x| <= 2n fit when exact), cS columns
         self.cS = cS = min(2 * n + 1, M // 2 + 1)
         mx = sfft.fftfreq(M, 1.0 / M)[:, None]
         my = np.arange(cS, dtype=np.float64)[None, :]
         m4 = (mx**2 + my**2) ** 2
         inv_m4 = np.divide(1.0, m4, out=np.zeros_like(m4), where=m4 > 0)
-        self._inv_m4 = inv_m4
-        self._dphi = np.stack(np.broadcast_arrays(-mx**2 * inv_m4, -my**2 * inv_m4,
-                                                  -mx * my * inv_m4))[:, None]
+        dphi = np.stack(np.broadcast_arrays(-mx**2 * inv_m4, -my**2 * inv_m4, -mx * my * inv_m4))[:, None]
         # nonlinear() works with s = FT[xi_xx xi_yy - xi_xy^2] = S/2 and folds the constants of
         # N = -1/2 FT[xi_xx phi_yy + xi_yy phi_xx - 2 xi_xy phi_xy] into the phi symbols
         # (factor 2 (S = 2 s) times -1/2, and -2 on the xy term): no scaling passes on the grid.
-        self._dphi_n = self._dphi * np.array([-1.0, -1.0, 2.0])[:, None, None, None]
-        self._mweight = np.where(my > 0, 2.0, 1.0) * np.ones((M, cS))
+        dphi_n = dphi * np.array([-1.0, -1.0, 2.0])[:, None, None, None]
+        # energy weights: full-plane weight of each (M, cS) coefficient over |m|^4
+        mweight_inv_m4 = np.where(my > 0, 2.0, 1.0) * np.ones((M, cS)) * inv_m4
+        self._consts = HostConstants(rate=self.rate, dxi=dxi, dphi_n=dphi_n, weight_n4=lat.weight * lat.n4,
+                                     mweight_inv_m4=mweight_inv_m4)
         self._bufs = {}
 
     # ------------------------------------------------------------------------------------
-    def _pad_buffer(self, key, shape):
+    def _pad_buffer(self, xp, device, key, shape):
         """A persistent zeroed complex buffer (..., M, M//2+1): only its low columns are written,
         so the n_y padding stays zero and irfft needs no reshaping copy (much faster)."""
-        k = (key, shape)
+        k = (xp.__name__, str(device), key, shape)
         b = self._bufs.get(k)
         if b is None:
-            b = self._bufs[k] = np.zeros(shape + (self.M, self.M // 2 + 1), np.complex128)
+            b = self._bufs[k] = xp.zeros(shape + (self.M, self.M // 2 + 1), dtype=xp.complex128,
+                                         device=device)
         return b
 
-    def _inverse(self, coef: np.ndarray, ncols: int, key: str) -> np.ndarray:
+    def _inverse(self, xp, device, coef, ncols: int, key: str):
         """Real grid values of band-limited coefficients (..., M, ncols) (n_x already padded).
 
         Transforms run on 2-D/3-D views (pocketfft is markedly slower on 4-D arrays)."""
-        M, Mh, lead = self.M, self.M // 2 + 1, coef.shape[:-2]
-        a = sfft.ifft(coef.reshape((-1, M, ncols)), axis=-2, norm="forward",
-                      workers=self.workers, overwrite_x=True)
+        M, Mh, lead, fft = self.M, self.M // 2 + 1, coef.shape[:-2], forward_fft(xp)
+        a = fft.ifft(xp.reshape(coef, (-1, M, ncols)), axis=-2, workers=self.workers, overwrite_x=True)
         if ncols == Mh:
             pad = a
         else:
-            pad = self._pad_buffer(key, a.shape[:1])
+            pad = self._pad_buffer(xp, device, key, a.shape[:1])
             pad[..., :ncols] = a
-        r = sfft.irfft(pad.reshape((-1, Mh)), n=M, axis=-1, norm="forward", workers=self.workers)
-        return r.reshape(lead + (M, M))
+        r = fft.irfft(xp.reshape(pad, (-1, Mh)), n=M, axis=-1, workers=self.workers)
+        return xp.reshape(r, lead + (M, M))
 
-    def _forward(self, f: np.ndarray, ncols: int) -> np.ndarray:
+    def _forward(self, xp, f, ncols: int):
         """Coefficients (..., M, ncols) of real grid values f (..., M, M)."""
-        M, lead = self.M, f.shape[:-2]
-        a = sfft.rfft(f.reshape((-1, M)), axis=-1, norm="forward", workers=self.workers)
-        a = a.reshape((-1, M, M // 2 + 1))[..., :ncols]
-        a = sfft.fft(a, axis=-2, norm="forward", workers=self.workers)
-        return a.reshape(lead + (M, ncols))
+        M, lead, fft = self.M, f.shape[:-2], forward_fft(xp)
+        a = fft.rfft(xp.reshape(f, (-1, M)), axis=-1, workers=self.workers)
+        a = xp.reshape(a, (-1, M, M // 2 + 1))[..., :ncols]
+        a = fft.fft(a, axis=-2, workers=self.workers)
+        return xp.reshape(a, lead + (M, ncols))
 
-    def _xi_derivatives(self, xi: np.ndarray) -> np.ndarray:
+    def _xi_derivatives(self, xp, device, c, xi):
         """xi_xx, xi_yy, xi_xy on the grid: shape (3, ..., M, M)."""
         n1 = self.nmax + 1
-        buf = np.zeros((3,) + xi.shape[:-2] + (self.M, n1), np.complex128)
-        d = self._dxi.reshape((3,) + (1,) * (xi.ndim - 2) + self._dxi.shape[-2:])
-        np.multiply(d[..., :n1, :], xi[..., :n1, :], out=buf[..., :n1, :])
-        np.multiply(d[..., n1:, :], xi[..., n1:, :], out=buf[..., self.M - self.nmax:, :])
-        return self._inverse(buf, n1, 'xi')
+        buf = xp.zeros((3,) + xi.shape[:-2] + (self.M, n1), dtype=xp.complex128, device=device)
+        d = xp.reshape(c["dxi"], (3,) + (1,) * (xi.ndim - 2) + c["dxi"].shape[-2:])
+        buf[..., :n1, :] = d[..., :n1, :] * xi[..., :n1, :]
+        buf[..., self.M - self.nmax:, :] = d[..., n1:, :] * xi[..., n1:, :]
+        return self._inverse(xp, device, buf, n1, 'xi')
 
-    def _source_half(self, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _source_half(self, xp, device, c, xi):
         """(s = FT[xi_xx xi_yy - xi_xy^2] = S/2 on the (M, cS) grid, the fields (3, ..., M, M))."""
-        f = self._xi_derivatives(xi)
-        q = np.multiply(f[0], f[1])
-        q -= np.multiply(f[2], f[2], out=self._pad_real('sq', f.shape[1:]))
-        return self._forward(q, self.cS), f
+        f = self._xi_derivatives(xp, device, c, xi)
+        q = f[0, ...] * f[1, ...]
+        q -= f[2, ...] * f[2, ...]
+        return self._forward(xp, q, self.cS), f
 
-    def _pad_real(self, key, shape):
-        k = (key, shape)
-        b = self._bufs.get(k)
-        if b is None:
-            b = self._bufs[k] = np.empty(shape)
-        return b
+    @staticmethod
+    def _context(xi):
+        return namespace(xi), device_of(xi)
 
-    def airy_source(self, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def airy_source(self, xi):
         """(S_m on the (M, cS) grid, the derivative fields (3, ..., M, M)); S = FT[L(xi,xi)]."""
-        s, f = self._source_half(xi)
+        xp, device = self._context(xi)
+        s, f = self._source_half(xp, device, self._consts(xp, device), xi)
         return 2.0 * s, f  # L(xi,xi) = 2(xi_xx xi_yy - xi_xy^2)
 
-    def nonlinear(self, xi: np.ndarray) -> np.ndarray:
+    def nonlinear(self, xi):
         """N_n = -1/2 FT[L(xi, phi)]_n on the lattice, same shape as xi (..., 2n+1, n+1)."""
+        xp, device = self._context(xi)
         if self.linear:
-            return np.zeros_like(xi)
-        s, f = self._source_half(xi)
-        d = self._dphi_n.reshape((3,) + (1,) * (xi.ndim - 2) + self._dphi_n.shape[-2:])
-        p = self._inverse(d * s, self.cS, 'phi')  # -phi_xx, -phi_yy, 2 phi_xy (constants folded)
-        lxp = np.multiply(f[0], p[1])
-        lxp += np.multiply(f[1], p[0], out=f[1])
-        lxp += np.multiply(f[2], p[2], out=f[2])  # = -1/2 L(xi, phi)
-        out = self._forward(lxp, self.nmax + 1)[..., self.rows, :]
+            return xp.zeros_like(xi)
+        c = self._consts(xp, device)
+        s, f = self._source_half(xp, device, c, xi)
+        d = xp.reshape(c["dphi_n"], (3,) + (1,) * (xi.ndim - 2) + c["dphi_n"].shape[-2:])
+        p = self._inverse(xp, device, d * s, self.cS, 'phi')  # -phi_xx, -phi_yy, 2 phi_xy (constants folded)
+        # = -1/2 L(xi, phi); the fields f are not needed afterwards, so they take the products
+        lxp = f[0, ...] * p[1, ...]
+        f1, f2 = f[1, ...], f[2, ...]
+        f1 *= p[0, ...]
+        lxp += f1
+        f2 *= p[2, ...]
+        lxp += f2
+        a = self._forward(xp, lxp, self.nmax + 1)
+        out = xp.concat([a[..., :self.nmax + 1, :], a[..., self.M - self.nmax:, :]], axis=-2)
         out[..., 0, 0] = 0.0  # eq: zeroth mode equ
         return out
 
-    def drift(self, xi: np.ndarray) -> np.ndarray:
+    def drift(self, xi):
         """The deterministic force -g|n|^4 xi + N(xi) (the zero mode has none)."""
-        return self.nonlinear(xi) - self.rate * xi
+        xp, device = self._context(xi)
+        return self.nonlinear(xi) - self._consts(xp, device)["rate"] * xi
 
-    def energy(self, xi: np.ndarray) -> np.ndarray:
+    def energy(self, xi):
         """The energy E above (full-plane sums), per realization (shape xi.shape[:-2])."""
-        w = self.lattice.weight
-        e = 0.5 * self.g * np.sum(w * self.lattice.n4 * np.abs(xi) ** 2, axis=(-2, -1))
+        xp, device = self._context(xi)
+        c = self._consts(xp, device)
+        e = 0.5 * self.g * xp.sum(c["weight_n4"] * xp.abs(xi) ** 2, axis=(-2, -1))
         if not self.linear:
             S, _ = self.airy_source(xi)
-            e = e + 0.125 * np.sum(self._mweight * self._inv_m4 * np.abs(S) ** 2, axis=(-2, -1))
+            e = e + 0.125 * xp.sum(c["mweight_inv_m4"] * xp.abs(S) ** 2, axis=(-2, -1))
         return e

@@ -1,0 +1,210 @@
+"""Array backends of the engine: numpy (default), CuPy, PyTorch, and array-api-strict for testing.
+
+The model, the integrators and the noise assembly take their array namespace from their inputs
+(`namespace`, i.e. ``array_api_compat.array_namespace``), so one code path runs on any library
+implementing the array API standard; `resolve` turns a backend name into that namespace, its
+FFTs and a device, and `Backend.asarray` / `to_host` move arrays between the host and the device.
+Results, checkpoints and files stay numpy arrays on the host.
+
+FFTs (`ForwardFFT`): one-dimensional transforms along an axis with norm="forward" (docs/numerics.md,
+"FFT normalisation"). numpy arrays go through ``scipy.fft`` with its `workers` threads, so the
+numpy path is bit-identical to a plain numpy/scipy implementation and keeps its speed; every
+other namespace uses its array-API ``fft`` extension (cuFFT for CuPy and CUDA tensors).
+Precision: float64 and complex128 throughout, on every backend.
+
+Backend names: ``"numpy"``; ``"cupy"`` (a CUDA device required); ``"torch"`` (CUDA if available,
+else the CPU); ``"array_api_strict"`` (the standard's reference namespace on the CPU: a
+portability check, slow); ``"auto"``: CuPy if it finds a device, else PyTorch on CUDA, else numpy.
+A library that is missing is a ValueError naming what to install.
+"""
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Any
+
+import array_api_compat
+import numpy as np
+import scipy.fft
+
+__all__ = ["BACKENDS", "Backend", "complex_from", "ForwardFFT", "HostConstants", "device_of", "forward_fft", "namespace", "resolve", "to_host"]
+
+BACKENDS = ("numpy", "cupy", "torch", "array_api_strict", "auto")
+
+_INSTALL = {
+    "cupy": "CuPy (pip install 'sce[gpu]', or the cupy-cudaXXx wheel matching the CUDA driver)",
+    "torch": "PyTorch (see pytorch.org for the wheel matching the CUDA driver)",
+    "array_api_strict": "array-api-strict (pip install array-api-strict)",
+}
+
+
+def namespace(*arrays):
+    """The array-API namespace of the arrays (array_api_compat's wrapper of numpy for numpy)."""
+    return array_api_compat.array_namespace(*arrays)
+
+
+def device_of(x):
+    """The device of the array x."""
+    return array_api_compat.device(x)
+
+
+def to_host(x) -> np.ndarray:
+    """A numpy array on the host with the values of x (x itself if it is one)."""
+    if isinstance(x, np.ndarray):
+        return x
+    if array_api_compat.is_cupy_array(x):
+        return x.get()
+    if array_api_compat.is_torch_array(x):
+        return x.detach().cpu().numpy()
+    return np.asarray(x)
+
+
+def complex_from(re, im):
+    """The complex128 array re + i im of real arrays of one namespace (numpy: filled in place,
+    without the complex temporaries of the generic expression)."""
+    xp = namespace(re, im)
+    if array_api_compat.is_numpy_namespace(xp):
+        w = np.empty(re.shape, np.complex128)
+        w.real, w.imag = re, im
+        return w
+    w = xp.astype(re, xp.complex128)
+    w += im * 1j
+    return w
+
+
+class ForwardFFT:
+    """1-D FFTs along one axis with norm="forward" for arrays of the namespace xp.
+
+    numpy: ``scipy.fft`` (pocketfft; `workers` threads, `overwrite_x` honoured); other namespaces:
+    their array-API ``fft`` extension (`workers` and `overwrite_x` do not apply there).
+    """
+
+    def __init__(self, xp):
+        self.scipy = array_api_compat.is_numpy_namespace(xp)
+        if not self.scipy and not hasattr(xp, "fft"):
+            raise ValueError(f"the array namespace {xp.__name__} has no fft extension")
+        self._fft = scipy.fft if self.scipy else xp.fft
+
+    def _kw(self, workers, overwrite_x=False):
+        if not self.scipy:
+            return {}
+        return {"workers": workers, "overwrite_x": True} if overwrite_x else {"workers": workers}
+
+    def fft(self, x, axis: int, workers: int = 1, overwrite_x: bool = False):
+        return self._fft.fft(x, axis=axis, norm="forward", **self._kw(workers, overwrite_x))
+
+    def ifft(self, x, axis: int, workers: int = 1, overwrite_x: bool = False):
+        return self._fft.ifft(x, axis=axis, norm="forward", **self._kw(workers, overwrite_x))
+
+    def rfft(self, x, axis: int, workers: int = 1):
+        return self._fft.rfft(x, axis=axis, norm="forward", **self._kw(workers))
+
+    def irfft(self, x, n: int, axis: int, workers: int = 1):
+        return self._fft.irfft(x, n=n, axis=axis, norm="forward", **self._kw(workers))
+
+
+_FFTS: dict = {}
+
+
+def forward_fft(xp) -> ForwardFFT:
+    """The (cached) `ForwardFFT` of the namespace xp."""
+    f = _FFTS.get(xp.__name__)
+    if f is None:
+        f = _FFTS[xp.__name__] = ForwardFFT(xp)
+    return f
+
+
+class HostConstants:
+    """Constant numpy arrays of an object, copied once to each namespace and device they meet.
+
+    ``consts(xp, device)`` returns a dict of the arrays as xp arrays on device; for numpy it is
+    the host arrays themselves (no copy: the numpy path computes with exactly these arrays).
+    """
+
+    def __init__(self, **host: np.ndarray):
+        self.host = host
+        self._copies: dict = {}
+
+    def __call__(self, xp, device) -> dict:
+        if array_api_compat.is_numpy_namespace(xp):
+            return self.host
+        key = (xp.__name__, str(device))
+        c = self._copies.get(key)
+        if c is None:
+            c = self._copies[key] = {k: xp.asarray(v, device=device) for k, v in self.host.items()}
+        return c
+
+
+@dataclass(frozen=True)
+class Backend:
+    """An array namespace `xp`, its FFTs `fft` and the `device` arrays are created on."""
+
+    name: str
+    xp: Any
+    device: Any
+
+    @property
+    def fft(self) -> ForwardFFT:
+        return forward_fft(self.xp)
+
+    def asarray(self, a: np.ndarray):
+        """The host array a on this backend's device (dtype kept: float64 / complex128)."""
+        if self.name == "numpy":
+            return np.asarray(a)
+        return self.xp.asarray(a, device=self.device)
+
+    to_host = staticmethod(to_host)
+
+
+def _import(name: str):
+    try:
+        return importlib.import_module(name)
+    except ImportError:
+        raise ValueError(f"backend {name!r} needs {_INSTALL[name]}, which is not installed") from None
+
+
+def _cupy() -> Backend:
+    cp = _import("cupy")
+    try:
+        ndev = cp.cuda.runtime.getDeviceCount()
+    except Exception as e:  # noqa: BLE001 -- CuPy raises its own CUDA errors without a driver
+        raise ValueError(f"backend 'cupy': no CUDA device found ({e})") from None
+    if ndev < 1:
+        raise ValueError("backend 'cupy': no CUDA device found")
+    xp = importlib.import_module("array_api_compat.cupy")
+    return Backend("cupy", xp, cp.cuda.Device())
+
+
+def _torch() -> Backend:
+    torch = _import("torch")
+    xp = importlib.import_module("array_api_compat.torch")
+    return Backend("torch", xp, torch.device("cuda" if torch.cuda.is_available() else "cpu"))
+
+
+def _strict() -> Backend:
+    xp = _import("array_api_strict")
+    return Backend("array_api_strict", xp, xp.__array_namespace_info__().default_device())
+
+
+def _numpy() -> Backend:
+    return Backend("numpy", array_api_compat.array_namespace(np.empty(0)), "cpu")
+
+
+def _auto() -> Backend:
+    for make in (_cupy, _torch):
+        try:
+            b = make()
+        except ValueError:
+            continue
+        if str(b.device) != "cpu":
+            return b
+    return _numpy()
+
+
+def resolve(backend: str = "numpy") -> Backend:
+    """The `Backend` named by `backend`, one of BACKENDS (ValueError if unknown or not installed)."""
+    makers = {"numpy": _numpy, "cupy": _cupy, "torch": _torch, "array_api_strict": _strict,
+              "auto": _auto}
+    if backend not in makers:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    return makers[backend]()
