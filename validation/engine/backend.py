@@ -6,7 +6,7 @@ implementing the array API standard; `resolve` turns a backend name into that na
 FFTs and a device, and `Backend.asarray` / `to_host` move arrays between the host and the device.
 Results, checkpoints and files stay numpy arrays on the host.
 
-FFTs (`ForwardFFT`): one-dimensional transforms along an axis with norm="forward" (docs/numerics.md,
+FFTs (`forward_fft`): one-dimensional transforms along an axis with norm="forward" (docs/numerics.md,
 "FFT normalisation"). numpy arrays go through ``scipy.fft`` with its `workers` threads, so the
 numpy path is bit-identical to a plain numpy/scipy implementation and keeps its speed; every
 other namespace uses its array-API ``fft`` extension (cuFFT for CuPy and CUDA tensors).
@@ -27,7 +27,9 @@ import array_api_compat
 import numpy as np
 import scipy.fft
 
-__all__ = ["BACKENDS", "Backend", "complex_from", "ForwardFFT", "HostConstants", "device_of", "forward_fft", "namespace", "resolve", "to_host"]
+__all__ = ["BACKENDS", "Backend", "complex_from", "HostConstants", "device_of", "forward_fft", "namespace", "resolve", "to_host"]
+
+_NUMPY_IS_ARRAY_API = np.lib.NumpyVersion(np.__version__) >= "2.0.0"
 
 BACKENDS = ("numpy", "cupy", "torch", "array_api_strict", "auto")
 
@@ -39,7 +41,10 @@ _INSTALL = {
 
 
 def namespace(*arrays):
-    """The array-API namespace of the arrays (array_api_compat's wrapper of numpy for numpy)."""
+    """The array-API namespace of the arrays (``array_api_compat.array_namespace``), except that
+    numpy >= 2, itself an array-API namespace, is returned as numpy: no wrapper call per function."""
+    if _NUMPY_IS_ARRAY_API and all(type(a) is np.ndarray for a in arrays):
+        return np
     return array_api_compat.array_namespace(*arrays)
 
 
@@ -72,45 +77,60 @@ def complex_from(re, im):
     return w
 
 
-class ForwardFFT:
-    """1-D FFTs along one axis with norm="forward" for arrays of the namespace xp.
+class _ScipyFFT:
+    """scipy.fft (pocketfft) for numpy arrays: `workers` threads, `overwrite_x` honoured."""
 
-    numpy: ``scipy.fft`` (pocketfft; `workers` threads, `overwrite_x` honoured); other namespaces:
-    their array-API ``fft`` extension (`workers` and `overwrite_x` do not apply there).
-    """
+    scipy = True
+
+    @staticmethod
+    def fft(x, axis: int, workers: int = 1, overwrite_x: bool = False):
+        return scipy.fft.fft(x, axis=axis, norm="forward", workers=workers, overwrite_x=overwrite_x)
+
+    @staticmethod
+    def ifft(x, axis: int, workers: int = 1, overwrite_x: bool = False):
+        return scipy.fft.ifft(x, axis=axis, norm="forward", workers=workers, overwrite_x=overwrite_x)
+
+    @staticmethod
+    def rfft(x, axis: int, workers: int = 1):
+        return scipy.fft.rfft(x, axis=axis, norm="forward", workers=workers)
+
+    @staticmethod
+    def irfft(x, n: int, axis: int, workers: int = 1):
+        return scipy.fft.irfft(x, n=n, axis=axis, norm="forward", workers=workers)
+
+
+class _ArrayAPIFFT:
+    """The namespace's array-API fft extension (`workers` and `overwrite_x` do not apply)."""
+
+    scipy = False
 
     def __init__(self, xp):
-        self.scipy = array_api_compat.is_numpy_namespace(xp)
-        if not self.scipy and not hasattr(xp, "fft"):
+        if not hasattr(xp, "fft"):
             raise ValueError(f"the array namespace {xp.__name__} has no fft extension")
-        self._fft = scipy.fft if self.scipy else xp.fft
-
-    def _kw(self, workers, overwrite_x=False):
-        if not self.scipy:
-            return {}
-        return {"workers": workers, "overwrite_x": True} if overwrite_x else {"workers": workers}
+        self._fft = xp.fft
 
     def fft(self, x, axis: int, workers: int = 1, overwrite_x: bool = False):
-        return self._fft.fft(x, axis=axis, norm="forward", **self._kw(workers, overwrite_x))
+        return self._fft.fft(x, axis=axis, norm="forward")
 
     def ifft(self, x, axis: int, workers: int = 1, overwrite_x: bool = False):
-        return self._fft.ifft(x, axis=axis, norm="forward", **self._kw(workers, overwrite_x))
+        return self._fft.ifft(x, axis=axis, norm="forward")
 
     def rfft(self, x, axis: int, workers: int = 1):
-        return self._fft.rfft(x, axis=axis, norm="forward", **self._kw(workers))
+        return self._fft.rfft(x, axis=axis, norm="forward")
 
     def irfft(self, x, n: int, axis: int, workers: int = 1):
-        return self._fft.irfft(x, n=n, axis=axis, norm="forward", **self._kw(workers))
+        return self._fft.irfft(x, n=n, axis=axis, norm="forward")
 
 
 _FFTS: dict = {}
 
 
-def forward_fft(xp) -> ForwardFFT:
-    """The (cached) `ForwardFFT` of the namespace xp."""
+def forward_fft(xp):
+    """1-D FFTs along one axis with norm="forward" for arrays of the namespace xp (cached):
+    ``fft``, ``ifft``, ``rfft``, ``irfft``; scipy.fft for numpy, xp.fft otherwise."""
     f = _FFTS.get(xp.__name__)
     if f is None:
-        f = _FFTS[xp.__name__] = ForwardFFT(xp)
+        f = _FFTS[xp.__name__] = _ScipyFFT() if array_api_compat.is_numpy_namespace(xp) else _ArrayAPIFFT(xp)
     return f
 
 
@@ -144,7 +164,8 @@ class Backend:
     device: Any
 
     @property
-    def fft(self) -> ForwardFFT:
+    def fft(self):
+        """The namespace's 1-D forward-normalised FFTs (`forward_fft`)."""
         return forward_fft(self.xp)
 
     def asarray(self, a: np.ndarray):
@@ -187,7 +208,7 @@ def _strict() -> Backend:
 
 
 def _numpy() -> Backend:
-    return Backend("numpy", array_api_compat.array_namespace(np.empty(0)), "cpu")
+    return Backend("numpy", namespace(np.empty(0)), "cpu")
 
 
 def _auto() -> Backend:
