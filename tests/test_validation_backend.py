@@ -103,6 +103,7 @@ def test_host_constants_and_transfers():
     assert np.array_equal(to_host(on), a) and isinstance(to_host(on), np.ndarray)
     assert to_host(a) is a and resolve("numpy").asarray(a) is a
     assert resolve("numpy").fft.scipy and not STRICT.fft.scipy
+    STRICT.synchronize()  # the CPU has no queue: returns at once
 
 
 def test_resolve_names_and_missing_libraries():

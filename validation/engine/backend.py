@@ -27,7 +27,8 @@ import array_api_compat
 import numpy as np
 import scipy.fft
 
-__all__ = ["BACKENDS", "Backend", "complex_from", "HostConstants", "device_of", "forward_fft", "namespace", "resolve", "to_host"]
+__all__ = ["BACKENDS", "Backend", "HostConstants", "complex_from", "device_of", "forward_fft", "namespace",
+           "resolve", "to_host"]
 
 _NUMPY_IS_ARRAY_API = np.lib.NumpyVersion(np.__version__) >= "2.0.0"
 
@@ -169,12 +170,20 @@ class Backend:
         return forward_fft(self.xp)
 
     def asarray(self, a: np.ndarray):
-        """The host array a on this backend's device (dtype kept: float64 / complex128)."""
+        """The host array a on this backend's device (dtype kept: float64 / complex128); for
+        numpy a itself, not a copy."""
         if self.name == "numpy":
             return np.asarray(a)
         return self.xp.asarray(a, device=self.device)
 
     to_host = staticmethod(to_host)
+
+    def synchronize(self):
+        """Wait for the device's queued work (GPU kernels run asynchronously; a no-op on the CPU)."""
+        if self.name == "cupy":
+            self.device.synchronize()
+        elif self.name == "torch" and self.device.type == "cuda":
+            importlib.import_module("torch").cuda.synchronize(self.device)
 
 
 def _import(name: str):
