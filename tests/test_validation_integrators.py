@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from validation import build_spec, coarse_dt, simulate
-from validation.engine.integrators import (ETD, Euler, BlowUpError, paper_duration, pow2_below, tau_min)
+from validation.engine.integrators import ETD, Euler, BlowUpError, paper_duration, pow2_below
 from validation.engine.lattice import CompactLattice, gamma_sce
 from validation.engine.model import FvKModel
 
@@ -56,13 +56,35 @@ def test_blowup_names_a_safe_dt():
     assert np.all(np.isfinite(r.n2class.variance))
 
 
-def test_nonfinite_is_detected():
-    model = FvKModel(G, NMAX)
-    st = ETD(model, 1e-3)
-    xi = np.zeros((1,) + model.lattice.shape, complex)
-    xi[0, 1, 1] = np.nan
-    st.step(xi, np.zeros_like(xi))
-    assert not np.isfinite(xi).all()  # and the ensemble loop turns this into BlowUpError
+def test_state_turning_nonfinite_mid_run_is_a_blowup_naming_a_safe_dt():
+    """etd/bare at 32x its safe dt: the explicit cubic force overflows within the first noise
+    block, from a finite initial state inside the blow-up bound, and the field ends non-finite
+    (NaN, which no size bound catches; the zero mode, a random walk, has no bound and stays finite). The ensemble raises BlowUpError naming a safe dt; at that
+    dt the same run completes."""
+    from validation.engine.ensemble import BLOWUP_FACTOR, _setup, init_chunk
+    from validation.engine.noise import unit_noise
+
+    g, n, dt = 0.1, 4, 0.032
+    kw = dict(integrator="etd", operator="bare", steps=64, burn_in=0, realizations=1, seed=3)
+    spec = build_spec(g, n, dt=dt, **kw)
+    lat, model, stepper, v0 = _setup(spec)
+    st = init_chunk(spec, 0, 1)
+    xi = st["xi"].copy()
+    bound = BLOWUP_FACTOR * v0
+    bound[0, 0] = np.inf  # the zero mode is a random walk: no bound
+    assert np.isfinite(xi).all() and np.all(np.abs(xi) ** 2 <= bound)
+    w = unit_noise(np.random.default_rng(0), lat, 64)
+    with np.errstate(all="ignore"):
+        for k in range(64):
+            stepper.step(xi, w[k][None])
+    # the step itself made the state non-finite: NaN at every mode but the decoupled zero mode
+    assert np.isnan(xi.ravel()[1:]).all() and np.isfinite(xi[0, 0, 0])
+    with pytest.raises(BlowUpError, match="blew up at step 64") as ei:
+        simulate(g, n, dt=dt, **kw)
+    safe = float(re.search(r"safe dt is ([0-9.eE+-]+)", str(ei.value)).group(1))
+    assert safe == pytest.approx(stepper.safe_dt(spec.gamma_explicit), rel=1e-3) and safe < dt / 16
+    r = simulate(g, n, dt=safe, **kw)
+    assert np.all(np.isfinite(r.shell.gamma_static))
 
 
 def test_etd_single_step_is_exact_ou():
@@ -79,10 +101,25 @@ def test_etd_single_step_is_exact_ou():
     assert abs(xi[0, 0, 0] - (1 + math.sqrt(dt))) < 1e-15  # zero mode: a random walk
 
 
+@pytest.mark.parametrize("g,n,want", [
+    (0.5, 20, 2.0**-17),  # tau_min = 4/(20^3 x 41) = 1.2195e-5; 2^-17 = 7.63e-6 < it < 2^-16
+    (0.0, 2, 0.25),       # tau_min = 4/2^3 = 0.5 exactly: strictly below is 0.25
+    (0.25, 1, 1.0),       # tau_min = 4/(1 x 2) = 2 exactly: strictly below is 1
+    (0.1, 8, 2.0**-10),   # tau_min = 4/(512 x 4.2) = 1.860e-3; 2^-10 = 9.77e-4
+])
+def test_euler_default_dt_is_the_paper_rule(g, n, want):
+    """eq: tau min: tau_min = 4/(n_max^3 (1 + 4 g n_max)); the euler default dt is the largest
+    power of 2 strictly below it (numbers worked out by hand above)."""
+    assert 4.0 / (n**3 * (1 + 4 * g * n)) == pytest.approx(
+        {20: 1.2195121951219512e-05, 2: 0.5, 1: 2.0, 8: 1.8601190476190475e-03}[n], rel=1e-15)
+    assert Euler.default_dt(g, n, gamma_max=None, gamma_nl=None) == want  # the rule needs no rates
+    assert build_spec(g, n, integrator="euler").dt == want
+
+
 def test_paper_rules():
     g, n = 0.5, 20
-    dt = Euler.default_dt(g, n, gamma_max=None, gamma_nl=None)  # the paper's rule needs no rates
-    assert dt < tau_min(g, n) <= 2 * dt and math.log2(dt) == int(math.log2(dt))
+    dt = Euler.default_dt(g, n, gamma_max=None, gamma_nl=None)
+    assert dt == 2.0**-17
     T = paper_duration(g)  # tau_max = 2/3 -> 4 x 1
     assert T == 4.0
     assert paper_duration(1.0) == 4.0  # tau_max = 1/2: the smallest power of 2 above is 1
