@@ -1,10 +1,18 @@
-"""The CLI python -m validation simulate: bad input -> exit 2 with one line, --json keys, --out."""
+"""The CLI python -m validation simulate: bad input -> exit 2 with one line, --json keys, --out, and
+each option against an independent re-computation of the run it asks for."""
 import json
+import math
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+
+import sce
+from validation.cli import main as cli_main
+from validation.engine.lattice import CompactLattice
+from validation.engine.model import FvKModel
+from validation.engine.noise import gaussian_field, unit_noise
 
 CMD = [sys.executable, "-m", "validation", "simulate"]
 BASE = ["--g", "0.4", "--nmax", "3", "--steps", "256", "--realizations", "2", "--seed", "4"]
@@ -44,7 +52,6 @@ def test_out_file_and_same_numbers_as_api(tmp_path):
     p = run(BASE + ["--out", str(out)])
     assert p.returncode == 0, p.stderr
     z = np.load(out)
-    import sce
     from validation import simulate
     assert str(z["version"]) == sce.__version__ and int(z["seed"]) == 4
     r = simulate(0.4, 3, steps=256, realizations=2, seed=4)
@@ -104,13 +111,6 @@ def test_subcommands_and_bad_command():
 # steps at a time), the step formula written out below, and Γ_stat = 1/(2 <|ξ|²>) averaged over a
 # shell round(|n|) = k with the full-plane weights 2 (n_y > 0), 1 (n_y = 0) -- not the package's
 # integrators, shell matrices or statistics.
-import math  # noqa: E402
-
-import sce  # noqa: E402
-from validation.cli import main as cli_main  # noqa: E402
-from validation.engine.lattice import CompactLattice  # noqa: E402
-from validation.engine.model import FvKModel  # noqa: E402
-from validation.engine.noise import gaussian_field, unit_noise  # noqa: E402
 
 SMALL = dict(g=0.4, nmax=3, dt=2.0**-9, steps=96, seed=7, R=2)
 
@@ -133,9 +133,8 @@ def sce_rates(g, nmax):
     """Γ_n of eq:disc integ eq from the sce package's lattice solver, in the compact rfft layout."""
     lat = CompactLattice(nmax)
     sol = sce.solve_lattice(g, nmax, "box")
-    out = np.array([[sol.gamma(int(lat.kx[r, 0]), c) if (r, c) != (0, 0) else 0.0
-                     for c in range(nmax + 1)] for r in range(2 * nmax + 1)])
-    return out
+    return np.array([[sol.gamma(int(lat.kx[r, 0]), c) if (r, c) != (0, 0) else 0.0
+                      for c in range(nmax + 1)] for r in range(2 * nmax + 1)])
 
 
 def plain_grid_force(xi, nmax, M):
@@ -265,8 +264,7 @@ def test_cli_integrator_euler_is_the_euler_update(capsys):
 
 def test_cli_operator_sets_the_exactly_integrated_rates(capsys):
     """--operator sce integrates the discrete SCE rates Γ_n exactly, --operator bare g|n|⁴
-    ("Time-step bias" in docs/numerics.md); the same seed then gives different statistics, and at
-    a coarse dt the bare step is further from the fine-dt statics than the sce step."""
+    ("Time-step bias" in docs/numerics.md); with the same seed the two give different statistics."""
     g, n = SMALL["g"], SMALL["nmax"]
     model = FvKModel(g, n)
     got = {}
@@ -314,7 +312,7 @@ def test_cli_burn_in_discards_the_first_steps(capsys):
 
 
 def test_cli_workers_do_not_change_the_numbers(capsys):
-    args = small_args() + ["--realizations", "4"]
+    args = small_args(R=4)
     one = cli_json(args + ["--workers", "1"], capsys)
     two = cli_json(args + ["--workers", "2"], capsys)
     for d in (one, two):
@@ -344,9 +342,21 @@ def test_cli_resumes_from_its_checkpoint(tmp_path, capsys):
             np.savez(task, **saved)
         d = cli_json(args + ["--out", str(out)], capsys)
         assert not ckpt.exists()
-        ref.pop("wall_seconds", None), d.pop("wall_seconds")
+        ref.pop("wall_seconds", None)
+        d.pop("wall_seconds")
         if tamper:
             assert shells(d)[0] != shells(ref)[0]
         else:
             assert d == ref
             assert np.array_equal(np.load(out)["shell_gamma_static"], shells(ref))
+
+
+def test_json_is_strict_with_null_for_undefined_errors():
+    """One realization has no standard error: the JSON says null (not NaN, which is not JSON)."""
+    p = run(["--g", "0.4", "--nmax", "2", "--steps", "64", "--realizations", "1", "--json", "--no-progress"])
+    assert p.returncode == 0, p.stderr
+
+    def reject(c):
+        raise AssertionError(f"non-strict JSON constant {c}")
+    s = json.loads(p.stdout, parse_constant=reject)
+    assert all(sh["gamma_static_err"] is None and sh["gamma_static"] > 0 for sh in s["shells"])

@@ -153,3 +153,24 @@ def test_from_full_plane_is_the_rfft_layout():
             want = 0.0 if (r, c) == (0, 0) else 100.0 * lat.kx[r, 0] + c
             assert comp[r, c] == want, (r, c)
     assert np.isnan(lat.from_full_plane(full, np.nan)[0, 0])
+
+
+@pytest.mark.parametrize("eps,nleap,chains,trajectories", [(np.pi / 20, 10, 4, 300), (1.0, 2, 8, 600)])
+def test_hmc_samples_exp_minus_2E_of_the_linear_model(eps, nleap, chains, trajectories):
+    """The sampler's target is exp(-2E) (docs/numerics.md, "Gradient flow and equilibrium"): for
+    the linear model <|xi_n|^2> = 1/(2 g|n|^4) exactly, per |n|^2 class, within 5 s.e. A target
+    exp(-E) would double every variance. With omega eps = 1 (the mass makes omega = 1) leapfrog
+    alone would inflate the variances by 1/(1 - (omega eps)^2/4) = 4/3: only a correct Metropolis
+    step (the full H = U + K on both ends) makes the chain exact there."""
+    from validation.engine.runner import InlineExecutor
+    from validation.engine.sampler import run_chains
+    g, nmax = 1.0, 3
+    spec = dict(g=g, nmax=nmax, dealias="exact", seed=5, realizations=chains, eps=eps, nleap=nleap,
+                burn_in=20, trajectories=trajectories, linear=True)
+    out = run_chains(spec, InlineExecutor())
+    want = 1.0 / (2 * g * out["classes"].astype(float) ** 2)
+    z = (out["class_variance"] - want) / out["class_variance_err"]
+    assert np.all(np.abs(z) < 5), z
+    assert np.mean(z**2) < 3.0  # chi^2 per class ~ 1
+    assert list(out["classes"]) == list(CompactLattice(nmax).classes)
+    assert out["acceptance"] > (0.9 if eps < 0.5 else 0.3)

@@ -247,3 +247,49 @@ def assert_verdict(d):
 def test_real_verdict():
     v = run_verdict([0.05, 0.5], workers=2)
     assert_verdict(json.loads(json.dumps(v.to_dict())))
+
+
+# --------------------------------------------------------------------------- CLI options
+def test_cli_dt_out_from_json_classes(tmp_path, capsys, monkeypatch):
+    """--dt h: the levels are h, 2h and level 0 is simulate() at dt = h with the documented seed;
+    --out writes the --json document; --from-json re-tables it (markdown or JSON) without
+    simulating; --classes adds the per-|n|² table, one row per class."""
+    from validation.verdict import QUICK_SETTINGS
+    h = 2.0**-10
+    out = tmp_path / "v.json"
+    assert main(["--quick", "--g", "0.5", "--workers", "1", "--dt", repr(h), "--out", str(out), "--json"]) == 0
+    printed = capsys.readouterr().out
+    d = json.loads(out.read_text())
+    assert json.loads(printed) == d
+    r = d["results"][0]
+    assert [x["dt"] for x in r["runs"]] == [h, 2 * h]
+    q = QUICK_SETTINGS
+    seed = int(np.random.SeedSequence(q["seed"]).spawn(q["levels"])[0].generate_state(1, np.uint64)[0])
+    ref = simulate(0.5, q["nmax"], dt=h, time=q["time"], realizations=q["realizations"], seed=seed)
+    np.testing.assert_array_equal(r["static"]["gamma"][0], ref.shell.gamma_static)
+    np.testing.assert_allclose(r["static"]["gamma0"],
+                               2 * ref.shell.gamma_static - np.array(r["static"]["gamma"][1]), rtol=1e-14)
+
+    import validation.verdict as vmod
+    calls = []
+    monkeypatch.setattr(vmod, "simulate", lambda *a, **k: calls.append(a))
+    assert main(["--from-json", str(out), "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert main(["--from-json", str(out)]) == 0
+    md = capsys.readouterr().out
+    assert main(["--from-json", str(out), "--classes"]) == 0
+    md_classes = capsys.readouterr().out
+    assert calls == []  # re-tabling runs no simulation
+    assert again["results"][0]["static"]["gamma0"] == r["static"]["gamma0"]
+    row1 = next(x for x in md.splitlines() if x.startswith("| 1 |"))
+    assert f"{r['static']['gamma'][0][0]:.5g}" in row1.split("|")[3]
+    ncls = len(CompactLattice(q["nmax"]).classes)
+    assert "Dynamic Γ_dyn per class" not in md and "Dynamic Γ_dyn per class" in md_classes
+    tbl = md_classes.split("Dynamic Γ_dyn per class")[1].splitlines()
+    rows = [x for x in tbl if x.startswith("| ") and x.split("|")[1].strip().isdigit()]
+    assert [int(x.split("|")[1]) for x in rows] == list(CompactLattice(q["nmax"]).classes) and len(rows) == ncls
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(SystemExit) as e:
+        main(["--from-json", str(bad)])
+    assert e.value.code == 2 and capsys.readouterr().err.count("\n") == 1
