@@ -278,6 +278,22 @@ def test_cli_operator_sets_the_exactly_integrated_rates(capsys):
     assert np.abs(got["sce"] / got["bare"] - 1).max() > 1e-6
 
 
+def test_cli_operator_sce_cuts_the_dt_bias(capsys):
+    """As documented ("Time-step bias"): with the bare operator the whole nonlinear force is explicit
+    and Γ_stat of the top shell carries a large O(dt) bias; the sce operator cuts it. Here
+    (g = 0.5, n_max = 3) going from dt = 2^-7 to 2^-5 moves the top shell by about -12 % (bare) and
+    under 1 % (sce)."""
+    top = {}
+    for op in ("bare", "sce"):
+        run_ = [cli_json(["--g", "0.5", "--nmax", "3", "--time", "20", "--realizations", "8", "--seed", "3",
+                          "--operator", op, "--dt", repr(dt)], capsys) for dt in (2.0**-7, 2.0**-5)]
+        fine, coarse = (shells(d)[-1] for d in run_)
+        err = math.hypot(*(shells(d, "gamma_static_err")[-1] for d in run_))
+        top[op] = (coarse - fine, err)
+    (b_bare, e_bare), (b_sce, e_sce) = top["bare"], top["sce"]
+    assert b_bare < -10 * e_bare and abs(b_bare) > 4 * abs(b_sce), top
+
+
 def test_cli_richardson_is_two_x_fine_minus_coarse(capsys):
     """--richardson: Γ_stat = 2 X(dt/2) - X(dt), error sqrt(4 e(dt/2)² + e(dt)²), from two plain
     CLI runs of the same measured and burn-in time; the reported dt is dt/2."""
