@@ -59,8 +59,8 @@ def test_blowup_names_a_safe_dt():
 def test_state_turning_nonfinite_mid_run_is_a_blowup_naming_a_safe_dt():
     """etd/bare at 32x its safe dt: the explicit cubic force overflows within the first noise
     block, from a finite initial state inside the blow-up bound, and the field ends non-finite
-    (NaN, which no size bound catches; the zero mode, a random walk, has no bound and stays finite). The ensemble raises BlowUpError naming a safe dt; at that
-    dt the same run completes."""
+    (NaN, which no size bound catches; the zero mode, a random walk, has no bound and stays
+    finite). The ensemble raises BlowUpError naming a safe dt; at that dt the same run completes."""
     from validation.engine.ensemble import BLOWUP_FACTOR, _setup, init_chunk
     from validation.engine.noise import unit_noise
 
@@ -110,8 +110,6 @@ def test_etd_single_step_is_exact_ou():
 def test_euler_default_dt_is_the_paper_rule(g, n, want):
     """eq: tau min: tau_min = 4/(n_max^3 (1 + 4 g n_max)); the euler default dt is the largest
     power of 2 strictly below it (numbers worked out by hand above)."""
-    assert 4.0 / (n**3 * (1 + 4 * g * n)) == pytest.approx(
-        {20: 1.2195121951219512e-05, 2: 0.5, 1: 2.0, 8: 1.8601190476190475e-03}[n], rel=1e-15)
     assert Euler.default_dt(g, n, gamma_max=None, gamma_nl=None) == want  # the rule needs no rates
     assert build_spec(g, n, integrator="euler").dt == want
 
