@@ -63,7 +63,7 @@ HEADLINE = re.compile(
     r"at shell 1 the first-order SCE overestimates Γ_stat by (?P<nl_lo>[\d.]+)–(?P<nl_hi>[\d.]+)% in the "
     r"nonlinear regime \(g <= (?P<g_nl>[\d.]+)\), (?P<im_lo>[\d.]+)–(?P<im_hi>[\d.]+)% in the intermediate "
     r"one and <= (?P<lin>[\d.]+)% for g >= (?P<g_lin>[\d.]+); the screened theory is within "
-    r"(?P<s_lo>[\d.]+)–(?P<s_hi>[\d.]+)%")
+    r"(?P<s_lo>[\d.]+)–(?P<s_hi>[\d.]+)% for g <= (?P<g_s>[\d.]+) and within (?P<s_above>[\d.]+)% above")
 
 
 def test_headline_percentages_are_the_committed_tables(shell1):
@@ -91,8 +91,10 @@ def test_headline_percentages_are_the_committed_tables(shell1):
     # the screened theory: at most s_hi everywhere; s_lo..s_hi over the g where the SCE's error
     # is a range (g <= the linear boundary); at larger g it is below s_lo
     assert round(max(abs(e[1]) for e in shell1.values()), _decimals(q["s_hi"])) <= float(q["s_hi"])
-    lo, hi = span([g for g in shell1 if g <= float(q["g_lin"])], 1)
+    assert float(q["g_s"]) == float(q["g_lin"])
+    lo, hi = span([g for g in shell1 if g <= float(q["g_s"])], 1)
     same(q["s_lo"], lo), same(q["s_hi"], hi)
+    assert max(abs(shell1[g][1]) for g in shell1 if g > float(q["g_s"])) <= float(q["s_above"])
 
 
 def test_report_md_states_the_table_numbers(shell1):
