@@ -7,7 +7,10 @@ Columns, all timed in the same run, interleaved, medians of `--repeats`:
   floor_pr   the pruned transforms the simulator actually calls, alone;
   step       validation's ETD step (nonlinear term + exponential update + lattice noise,
              noise drawn in blocks from per-realization generators, amortised);
-  step+meas  run_segment: step plus the online measurements (variances, multiple-tau correlator);
+  step+meas  run_segment over 4 noise blocks: the step plus the online measurements (the
+             multiple-tau correlator, whose lag 0 is the variance), at the correlator depth
+             (levels) of a run of the default duration;
+  meas       the measurements alone: the correlator fed the same number of samples;
   numpy      a straightforward numpy version of the same step: numpy.fft rfft2/irfft2 on full
              grids, derivatives on the full padded spectrum, real-space white noise and a 9th
              transform for it (docs/numerics.md, "Noise"), new temporaries everywhere.
@@ -15,7 +18,8 @@ Columns, all timed in the same run, interleaved, medians of `--repeats`:
              per core, each stepping its own batch of B realizations; throughput = total
              realization-steps / wall time of the slower process). scipy.fft's own threads
              (workers=2) do not pay at these sizes, see step(w2).
-Ratios: best/floor = the simulator step over the floor at equal resources (1 core: step(w1) /
+Ratios: meas/step = the measurements' share of a step (both columns of the same run);
+best/floor = the simulator step over the floor at equal resources (1 core: step(w1) /
 floor; 2 cores: step(2p) / floor(2p)); numpy/step(2p) = the straightforward numpy step (one
 process; numpy.fft has no threads) over the simulator as run with --workers 2; numpy/step(w1)
 at equal resources (one core each).
@@ -33,6 +37,8 @@ import scipy.fft as sfft
 sys.path.insert(0, ".")
 from validation import build_spec  # noqa: E402
 from validation.engine.ensemble import init_chunk, run_segment, NOISE_BLOCK, _setup  # noqa: E402
+from validation.engine.integrators import tau_max  # noqa: E402
+from validation.engine.measure import MultiTau  # noqa: E402
 from validation.engine.noise import unit_noise_batch, gaussian_field  # noqa: E402
 
 
@@ -104,7 +110,9 @@ def timeit_parallel(make, n, procs=2):
 
 
 def bench(nmax, B, repeats, g=0.5, parallel=True):
-    spec = build_spec(g, nmax, steps=10 * NOISE_BLOCK, realizations=B, seed=1, batch=B, burn_in=0)
+    # a short run with the correlator depth of one of the default duration (max_lag 4 tau_max)
+    spec = build_spec(g, nmax, steps=10 * NOISE_BLOCK, realizations=B, seed=1, batch=B, burn_in=0,
+                      max_lag=4 * tau_max(g))
     lat, model, stepper, v0 = _setup(spec)
     M = model.M
     rng = np.random.default_rng(0)
@@ -115,7 +123,7 @@ def bench(nmax, B, repeats, g=0.5, parallel=True):
     x2 = x_real.reshape(-1, M)
     Mh = M // 2 + 1
     c_full = sfft.rfft2(x_real)
-    res = {k: [] for k in ("floor1", "floor2", "floorv", "floor_pr", "step", "meas", "numpy", "step2",
+    res = {k: [] for k in ("floor1", "floor2", "floorv", "floor_pr", "step", "stepmeas", "meas", "numpy", "step2",
                            "floor_2p", "step_2p", "numpy_2p")}
 
     def floor(w):
@@ -160,9 +168,16 @@ def bench(nmax, B, repeats, g=0.5, parallel=True):
         return f
 
     state = init_chunk(spec, 0, B)
+    nmeas = 4 * NOISE_BLOCK
+
+    def step_meas():
+        run_segment(spec, state, nmeas)
 
     def meas():
-        run_segment(spec, state, NOISE_BLOCK)
+        mt = MultiTau(spec.levels, spec.p, (B, xi.shape[1] * xi.shape[2]))
+        flat = xi.reshape(B, -1)
+        for _ in range(nmeas):
+            mt.add(flat)
 
     npstep, _ = numpy_step_factory(g, nmax, spec.dt, B, np.random.default_rng(1))
 
@@ -175,7 +190,8 @@ def bench(nmax, B, repeats, g=0.5, parallel=True):
         res["step"].append(timeit(step_block(1), 1) / (B * nsteps))
         res["step2"].append(timeit(step_block(2), 1) / (B * nsteps))
         if nmax <= 40:
-            res["meas"].append(timeit(meas, 1) / (B * NOISE_BLOCK))
+            res["stepmeas"].append(timeit(step_meas, 1) / (B * nmeas))
+            res["meas"].append(timeit(meas, 1) / (B * nmeas))
         res["numpy"].append(timeit(npstep, max(1, n_inner // 2)) / B)
         if parallel:  # per realization-step over both processes: divide by 2 B
             fl_fn = floor_views if res["floorv"][-1] < res["floor1"][-1] else floor(1)
@@ -198,14 +214,14 @@ def main(argv=None):
     print(f"# us per realization-step, batch B per process ({a.batch or 'the simulator default'}), medians of "
           f"{a.repeats}; exact dealiasing, etd")
     print(f"{'nmax':>5} {'M':>4} {'B':>2} {'floor(w1)':>10} {'floor(w2)':>10} {'floor(v)':>9} {'floor_pr':>9} {'step(w1)':>9} "
-          f"{'step(w2)':>9} {'step+meas':>10} {'numpy':>9} {'floor(2p)':>10} {'step(2p)':>9} {'numpy(2p)':>10} "
+          f"{'step(w2)':>9} {'step+meas':>10} {'meas':>7} {'meas/step':>9} {'numpy':>9} {'floor(2p)':>10} {'step(2p)':>9} {'numpy(2p)':>10} "
           f"{'w1/floor':>9} {'2p/floor2p':>10} {'numpy/w1':>9} {'numpy/2p':>9}")
     for n in a.nmax:
         B = a.batch or build_spec(0.5, n, realizations=8).batch
         M, m = bench(n, B, a.repeats, parallel=not a.no_parallel)
         fl = min(m["floor1"], m["floor2"], m["floorv"])
         print(f"{n:5d} {M:4d} {B:2d} {m['floor1']:10.1f} {m['floor2']:10.1f} {m['floorv']:9.1f} {m['floor_pr']:9.1f} "
-              f"{m['step']:9.1f} {m['step2']:9.1f} {m['meas']:10.1f} {m['numpy']:9.1f} {m['floor_2p']:10.1f} "
+              f"{m['step']:9.1f} {m['step2']:9.1f} {m['stepmeas']:10.1f} {m['meas']:7.1f} {m['meas'] / m['step']:9.3f} {m['numpy']:9.1f} {m['floor_2p']:10.1f} "
               f"{m['step_2p']:9.1f} {m['numpy_2p']:10.1f} {m['step'] / fl:9.2f} {m['step_2p'] / m['floor_2p']:10.2f} "
               f"{m['numpy'] / m['step']:9.2f} {m['numpy'] / m['step_2p']:9.2f}", flush=True)
 

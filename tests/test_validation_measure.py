@@ -1,21 +1,22 @@
 """Online measurements: the multiple-tau correlator against a brute-force one, the fits, and
 the exact equilibrium identity -dC/dt(0+) = Gamma_stat in a nonlinear run."""
 import numpy as np
+import pytest
 
 from validation import simulate
 from validation.engine.measure import MultiTau, fit_gamma, initial_rate, levels_for
 
 
-def test_multitau_equals_brute_force(rng):
+@pytest.mark.parametrize("block", [1, 8, 64])
+def test_multitau_equals_brute_force(rng, block):
     T, B, m, p = 700, 2, 3, 8
     x = rng.standard_normal((T, B, m)) + 1j * rng.standard_normal((T, B, m))
     lev = levels_for(300, p)
-    mt = MultiTau(lev, p, (B, m))
+    mt = MultiTau(lev, p, (B, m), block=block)
     for t in range(T):
         mt.add(x[t])
     lags = mt.lags()
-    acc = mt.flat(mt.acc)
-    cnt = mt.flat(mt.cnt)
+    acc, cnt = mt.sums()
     for k, lag in enumerate(lags):
         # level of this entry: decimated samples are t = 0, 2^l, 2*2^l, ...
         lvl = 0 if k < p else 1 + (k - p) // (p // 2)
@@ -26,6 +27,28 @@ def test_multitau_equals_brute_force(rng):
         assert cnt[k] == len(ts)
         assert np.allclose(acc[k], want, rtol=1e-12, atol=1e-12)
     assert lags.max() >= 300
+
+
+def test_multitau_state_resumes_mid_block(rng):
+    """Cut anywhere (pending samples in the state), a resumed correlator gives the same sums bit
+    for bit; reading the sums changes nothing."""
+    T, shape, p = 300, (2, 5), 8
+    x = rng.standard_normal((T,) + shape) + 1j * rng.standard_normal((T,) + shape)
+    ref = MultiTau(6, p, shape, block=16)
+    for t in range(T):
+        ref.add(x[t])
+        if t == 150:
+            ref.sums()
+    a = MultiTau(6, p, shape, block=16)
+    for t in range(101):
+        a.add(x[t])
+    b = MultiTau(6, p, shape, {k: v.copy() for k, v in a.state().items()}, block=16)
+    for t in range(101, T):
+        b.add(x[t])
+    for u, v in zip(ref.sums(), b.sums()):
+        assert np.array_equal(u, v)
+    with pytest.raises(ValueError, match="does not match"):
+        MultiTau(6, p, (2, 4), b.state(), block=16)
 
 
 def test_fit_and_initial_rate_on_exact_exponentials():

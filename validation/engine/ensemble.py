@@ -90,10 +90,9 @@ def init_chunk(spec, first: int, count: int) -> dict:
         xi.append(gaussian_field(np.random.default_rng(init_seq), lat, v0))
         rng_states.append(np.random.default_rng(noise_seq).bit_generator.state)
     xi = np.stack(xi)
-    nm = xi.shape[1] * xi.shape[2]
-    mt = MultiTau(spec.levels, spec.p, (count, nm))
-    return dict(first=first, count=count, step=0, xi=xi, rng_states=rng_states,
-                var_sum=np.zeros((count, nm)), nsamp=0, corr=mt.state(), step_seconds=0.0)
+    mt = MultiTau(spec.levels, spec.p, (count, xi.shape[1] * xi.shape[2]))
+    return dict(first=first, count=count, step=0, xi=xi, rng_states=rng_states, corr=mt.state(),
+                step_seconds=0.0)
 
 
 def run_segment(spec, state: dict, nsteps: int) -> dict:
@@ -106,31 +105,24 @@ def run_segment(spec, state: dict, nsteps: int) -> dict:
         rngs.append(r)
     xi = state["xi"].copy()
     B = xi.shape[0]
-    nm = xi.shape[1] * xi.shape[2]
-    mt = MultiTau(spec.levels, spec.p, (B, nm), {k: v.copy() for k, v in state["corr"].items()})
-    var_sum = state["var_sum"].copy()
-    nsamp = int(state["nsamp"])
+    mt = MultiTau(spec.levels, spec.p, (B, xi.shape[1] * xi.shape[2]),
+                  {k: v.copy() for k, v in state["corr"].items()})
     step = int(state["step"])
     bound = BLOWUP_FACTOR * np.where(v0 > 0, v0, np.inf)
     bound[0, 0] = np.inf
     t0 = time.perf_counter()
     end = step + nsteps
     with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, not warned
-        acc = [var_sum, nsamp]
-        _loop(spec, lat, stepper, rngs, xi, mt, acc, step, end, bound)
-    var_sum, nsamp = acc
-    step = end
+        _loop(spec, lat, stepper, rngs, xi, mt, step, end, bound)
     secs = state["step_seconds"] + (time.perf_counter() - t0)
-    return dict(first=state["first"], count=B, step=step, xi=xi,
-                rng_states=[r.bit_generator.state for r in rngs], var_sum=var_sum, nsamp=nsamp,
-                corr=mt.state(), step_seconds=secs)
+    return dict(first=state["first"], count=B, step=end, xi=xi,
+                rng_states=[r.bit_generator.state for r in rngs], corr=mt.state(), step_seconds=secs)
 
 
-def _loop(spec, lat, stepper, rngs, xi, mt, acc, step, end, bound):
+def _loop(spec, lat, stepper, rngs, xi, mt, step, end, bound):
     B = xi.shape[0]
-    nm = xi.shape[1] * xi.shape[2]
+    flat = xi.reshape(B, -1)  # a view: the sample the correlator sees
     burn, every = spec.burn_in_steps, spec.sample_every
-    var_sum = acc[0]
     while step < end:
         nb = min(NOISE_BLOCK, end - step)
         w = unit_noise_batch(rngs, lat, NOISE_BLOCK)  # always a full block: resumable
@@ -138,11 +130,6 @@ def _loop(spec, lat, stepper, rngs, xi, mt, acc, step, end, bound):
             stepper.step(xi, w[k])
             step += 1
             if step > burn and (step - burn) % every == 0:
-                flat = xi.reshape(B, nm)
-                a2 = flat.real**2 + flat.imag**2
-                a2[:, 0] = 0.0
-                var_sum += a2
-                acc[1] += 1
                 mt.add(flat)
         bad = (not np.isfinite(xi).all()) or bool(np.any(np.abs(xi) ** 2 > bound))
         if bad:
@@ -152,18 +139,22 @@ def _loop(spec, lat, stepper, rngs, xi, mt, acc, step, end, bound):
 
 
 def finalize_chunk(spec, state: dict) -> dict:
-    """Per-realization time averages and normalised class/shell correlations of a chunk."""
+    """Per-realization time averages and normalised class/shell correlations of a chunk.
+
+    The variance <|xi_n|^2> is the correlator's lag-0 mean (the zero mode excluded: 0)."""
     lat, *_ = _setup(spec)
     B = state["count"]
-    mt = MultiTau(spec.levels, spec.p, (B, state["var_sum"].shape[1]), state["corr"])
-    cnt = mt.flat(mt.cnt)  # (nlags,)
+    nm = state["xi"].shape[1] * state["xi"].shape[2]
+    mt = MultiTau(spec.levels, spec.p, (B, nm), state["corr"])
+    acc, cnt = mt.sums()
     ok = cnt > 0
-    acc = mt.flat(mt.acc)[ok] / cnt[ok][:, None, None]  # (nlags, B, nm)
+    acc = acc[ok] / cnt[ok][:, None, None]  # (nlags, B, nm)
     c0 = acc[0]
     with np.errstate(invalid="ignore", divide="ignore"):
         cn = np.where(c0 > 0, acc / np.where(c0 > 0, c0, 1.0), 0.0)  # each mode by its own variance
     cn = np.moveaxis(cn, 1, 0)  # (B, nlags, nm)
-    var = state["var_sum"] / max(state["nsamp"], 1)
+    var = c0.copy()
+    var[:, 0] = 0.0
     return dict(var=var, C_class=cn @ lat.class_matrix.T, C_shell=cn @ lat.shell_matrix.T,
                 C_mode_sum=cn.sum(0), lag_samples=mt.lags()[ok], step=state["step"],
                 step_seconds=state["step_seconds"])

@@ -41,74 +41,106 @@ from dataclasses import dataclass
 import numpy as np
 
 
-class MultiTau:
-    """Decimating multiple-tau correlator of a batch of complex signals x (B, m).
+#: samples per correlator block: a power of 2 (every level's decimation then lands on whole blocks)
+BLOCK = 64
+#: float64 elements per tile of a block (time rows x signal columns): a tile stays in the L2 cache
+_TILE = 80_000
 
-    Each level keeps a doubled ring buffer (every value written at pos and pos + p) of the
-    real/imag pairs, so the last p values are one contiguous reversed slice: one multiply into
-    a preallocated temporary per level update, no gathers.
+
+class MultiTau:
+    """Decimating multiple-tau correlator of a batch of complex signals x (`shape`, e.g. (B, m)).
+
+    Level l holds every 2^l-th sample (sample indices s = 0, 2^l, 2 2^l, ...) and accumulates
+    Re(conj(y_{i-j}) y_i) over its own samples y_i for lags j = 0..p-1 (level 0) or p/2..p-1
+    (levels >= 1), in units of 2^l samples. Samples are buffered: every `block` samples the
+    block is correlated with each level's last p-1 samples at once, over tiles of the signals that
+    fit in cache (one multiply-add pass per lag, `numpy.einsum`), instead of one pass over every
+    lag per sample. The sums are those of the sample-by-sample algorithm up to the order of the
+    additions. The pending samples are part of `state`, so the sums do not depend on where a run
+    is cut into segments.
     """
 
-    def __init__(self, levels: int, p: int, shape: tuple, state: dict | None = None):
+    def __init__(self, levels: int, p: int, shape: tuple, state: dict | None = None, block: int = BLOCK):
         if p % 2:
             raise ValueError("p must be even")
-        self.levels, self.p = int(levels), int(p)
+        if block < 1 or block & (block - 1):
+            raise ValueError("block must be a power of 2")
+        self.levels, self.p, self.block, self.shape = int(levels), int(p), int(block), tuple(shape)
+        self.width = 2 * int(np.prod(self.shape))  # real and imaginary parts, interleaved
+        # level l's rows: its last p-1 samples, then room for its new samples of one block
+        rows = [self.p - 1 + max(1, self.block >> lev) for lev in range(self.levels)]
+        self._hist_rows = np.concatenate([[0], np.cumsum(rows)])
+        self._lag_rows = np.concatenate([[0], self.p + (self.p // 2) * np.arange(self.levels)])
         if state is None:
-            self.buf = np.zeros((levels, 2 * p) + tuple(shape) + (2,), np.float64)
-            self.acc = np.zeros((levels, p) + tuple(shape), np.float64)
-            self.cnt = np.zeros((levels, p), np.int64)
-            self.nfill = np.zeros(levels, np.int64)
-            self.pos = np.zeros(levels, np.int64)
+            self.hist = np.zeros((self._hist_rows[-1], self.width))
+            self.acc = np.zeros((self._lag_rows[-1], self.width))
             self.s = 0
         else:
-            for k in ("buf", "acc", "cnt", "nfill", "pos"):
-                setattr(self, k, state[k])
-            self.s = int(state["s"])
-        self._tmp = np.empty((p,) + self.buf.shape[2:], np.float64)
+            self.hist, self.acc, self.s = state["hist"], state["acc"], int(state["s"])
+            if self.hist.shape != (self._hist_rows[-1], self.width) or self.acc.shape != (self._lag_rows[-1], self.width):
+                raise ValueError("correlator state does not match levels, p, shape and block")
 
     def state(self) -> dict:
-        return dict(buf=self.buf, acc=self.acc, cnt=self.cnt, nfill=self.nfill, pos=self.pos,
-                    s=np.int64(self.s))
+        return dict(hist=self.hist, acc=self.acc, s=np.int64(self.s))
 
     def add(self, x: np.ndarray):
         """Add one sample x (complex, shape `shape`)."""
-        p, s = self.p, self.s
-        xf = x.view(np.float64).reshape(x.shape + (2,)) if x.dtype == np.complex128 else x
+        row = self.hist[self.p - 1 + self.s % self.block]
+        row.view(np.complex128).reshape(self.shape)[...] = x
+        self.s += 1
+        if self.s % self.block == 0:
+            self._flush(self.hist, self.acc, self.block)
+
+    def _flush(self, hist, acc, n):
+        """Correlate the last n samples (pending in level 0's rows) at every level, then shift each
+        level's history by its new samples."""
+        p, s0 = self.p, self.s - n
+        pending = hist[p - 1:p - 1 + n]
         for lev in range(self.levels):
-            if s % (1 << lev):
-                break
-            pos = (int(self.pos[lev]) + 1) % p
-            self.pos[lev] = pos
-            b = self.buf[lev]
-            b[pos] = xf
-            b[pos + p] = xf
-            nf = min(int(self.nfill[lev]) + 1, p)
-            self.nfill[lev] = nf
-            j0 = 0 if lev == 0 else p // 2
-            if nf > j0:
-                # h[j] = the value j samples (of this level) ago, j = 0..p-1
-                h = b[pos + 1:pos + p + 1][::-1]
-                t = self._tmp[: nf - j0]
-                np.multiply(h[j0:nf], xf, out=t)
-                a = self.acc[lev, j0:nf]
-                a += t[..., 0]
-                a += t[..., 1]  # Re(conj(h) x) = h_r x_r + h_i x_i
-                self.cnt[lev, j0:nf] += 1
-        self.s = s + 1
+            step = 1 << lev
+            first = (-s0) % step  # the first pending sample of this level (s % 2^lev == 0)
+            if first >= n:
+                break  # no new sample here, hence none at the coarser levels
+            m = (n - 1 - first) // step + 1
+            h = hist[self._hist_rows[lev]:self._hist_rows[lev + 1]]
+            if lev:
+                h[p - 1:p - 1 + m] = pending[first::step]
+            lags = range(p) if lev == 0 else range(p // 2, p)
+            out = acc[self._lag_rows[lev]:self._lag_rows[lev + 1]]
+            tile = max(64, _TILE // (p - 1 + m))
+            for c in range(0, self.width, tile):
+                x = h[p - 1:p - 1 + m, c:c + tile]
+                for k, j in enumerate(lags):
+                    out[k, c:c + tile] += np.einsum("tm,tm->m", h[p - 1 - j:p - 1 - j + m, c:c + tile], x)
+            if lev:
+                h[:p - 1] = h[m:m + p - 1].copy()
+        h0 = hist[:self._hist_rows[1]]
+        h0[:p - 1] = h0[n:n + p - 1].copy()
+
+    def sums(self) -> tuple[np.ndarray, np.ndarray]:
+        """(acc, cnt): acc (nlags, *shape) the sums of Re(conj(x(t - lag)) x(t)) over the cnt (nlags,)
+        pairs of every lag (`lags`), pending samples included; the state is left as it is."""
+        hist, acc, n = self.hist, self.acc, self.s % self.block
+        if n:
+            hist, acc = hist.copy(), acc.copy()
+            self._flush(hist, acc, n)
+        a = acc.reshape((len(acc),) + self.shape + (2,))
+        # level l has ceil(s / 2^l) samples; lag j pairs all but the first j of them
+        nl = -(-self.s // (1 << self._lag_level()))
+        cnt = np.maximum(nl - self._lag_index(), 0)
+        return a[..., 0] + a[..., 1], cnt
+
+    def _lag_level(self) -> np.ndarray:
+        return np.repeat(np.arange(self.levels), np.diff(self._lag_rows))
+
+    def _lag_index(self) -> np.ndarray:
+        """j of every lag entry (lag = j 2^l samples)."""
+        p = self.p
+        return np.concatenate([np.arange(p)] + [np.arange(p // 2, p)] * (self.levels - 1))
 
     def lags(self) -> np.ndarray:
-        """Lag of every (level, j) entry in samples, flattened like `flat`."""
-        p = self.p
-        out = [np.arange(p)]
-        for lev in range(1, self.levels):
-            out.append(np.arange(p // 2, p) << lev)
-        return np.concatenate(out)
-
-    def flat(self, a: np.ndarray) -> np.ndarray:
-        """Flatten (levels, p, ...) to (nlags, ...) keeping only each level's own lags."""
-        p = self.p
-        parts = [a[0]] + [a[lev, p // 2:] for lev in range(1, self.levels)]
-        return np.concatenate(parts, axis=0)
+        """Lag of every entry of `sums` in samples."""
+        return self._lag_index() << self._lag_level()
 
 
 def levels_for(max_lag_samples: int, p: int = 16) -> int:
