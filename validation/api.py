@@ -59,6 +59,7 @@ from .engine.integrators import C_ETD, INTEGRATORS, paper_duration, pow2_below, 
 from .engine.lattice import CompactLattice, gamma_sce
 from .engine.measure import Statistics, levels_for, summarize
 from .engine.model import DEALIAS, grid_size
+from .initial import initial_states
 from .io import save
 from .richardson import richardson as extrapolate
 
@@ -258,11 +259,12 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
 
 
 def _run(spec: SimulationSpec, fit_window, *, executor, workers, checkpoint, progress, segment,
-         stop_after_segments) -> SimulationResult | None:
+         stop_after_segments, initial=None) -> SimulationResult | None:
     """Run one spec through the engine and reduce the chunks to a SimulationResult."""
     t0 = _time.perf_counter()
     finals = run_ensemble(spec, executor=executor, workers=int(workers), checkpoint=checkpoint,
-                          progress=progress, segment=segment, stop_after_segments=stop_after_segments)
+                          progress=progress, segment=segment, stop_after_segments=stop_after_segments,
+                          initial=initial)
     if finals is None:
         return None
     elapsed = _time.perf_counter() - t0
@@ -294,12 +296,21 @@ def _richardson_statics(coarse: Statistics, fine: Statistics) -> Statistics:
     return dataclasses.replace(fine, variance=v, variance_err=ve, gamma_static=g, gamma_static_err=ge)
 
 
-def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
+def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed=0,
              integrator="etd", dealias="exact", linear=False, operator=None, executor=None,
              workers=1, fft_workers=1, checkpoint=None, batch=None, burn_in=None,
              sample_every=1, fit_window=(0.0, 2.0), max_lag=None, progress=False,
-             richardson=False, _segment=None, _stop_after_segments=None) -> SimulationResult | None:
+             richardson=False, initial=None, _segment=None,
+             _stop_after_segments=None) -> SimulationResult | None:
     """Run an ensemble of eq:langevin equ nondim and measure statics and dynamics (module doc).
+
+    realizations: default 8, or the number of `initial` states.
+
+    initial: start realization r from states[r] of a states file (a path; `validation.initial`) or
+    a mapping with its fields (states, g, nmax, dealias, seed), e.g. the sampler's equilibrium
+    states; g, nmax and dealias must be the run's and there must be one state per realization
+    (else ValueError). The burn-in then defaults to 0 (the states are already in equilibrium),
+    and the noise of realization r comes from SeedSequence((seed, the states' seed)).spawn(R)[r].
 
     richardson=True: run at dt and dt/2 (same seed, same burn-in and measured time) and return
     the dt/2 result with its static Γ's and variances replaced by the Richardson extrapolation
@@ -315,7 +326,13 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
               integrator=integrator, dealias=dealias, linear=linear, operator=operator,
               fft_workers=fft_workers, batch=batch, burn_in=burn_in, sample_every=sample_every,
               max_lag=max_lag, workers=workers)
-    run = dict(executor=executor, workers=workers, progress=progress, segment=_segment)
+    if initial is not None:  # the arguments first (build_spec's messages), then the states against them
+        base = build_spec(g, nmax, **dict(kw, realizations=realizations or 1))
+        initial = initial_states(initial, base.g, base.nmax, base.dealias, realizations)
+        kw.update(realizations=initial.states.shape[0], burn_in=0.0 if burn_in is None else burn_in)
+    elif realizations is None:
+        kw.update(realizations=8)
+    run = dict(executor=executor, workers=workers, progress=progress, segment=_segment, initial=initial)
     if not richardson:
         return _run(build_spec(g, nmax, **kw), fit_window, checkpoint=checkpoint,
                     stop_after_segments=_stop_after_segments, **run)

@@ -36,7 +36,8 @@ def add_simulate_arguments(p: argparse.ArgumentParser):
     d.add_argument("--steps", type=int, default=None, help="measured steps after burn-in")
     p.add_argument("--dt", type=float, default=None,
                    help="time step (default: etd, the largest power of 2 <= 0.1/max(Γ_SCE - g|n|^4); euler, the paper's rule)")
-    p.add_argument("--realizations", type=int, default=8, help="independent realizations R (batched; errors from their spread)")
+    p.add_argument("--realizations", type=int, default=None,
+                   help="independent realizations R (batched; errors from their spread; default 8, or one per --initial state)")
     p.add_argument("--workers", type=int, default=1, help="processes (results do not depend on it)")
     p.add_argument("--seed", type=int, default=0, help="root seed: realization i uses SeedSequence(seed).spawn(R)[i]")
     p.add_argument("--integrator", choices=["etd", "euler"], default="etd",
@@ -48,7 +49,10 @@ def add_simulate_arguments(p: argparse.ArgumentParser):
     p.add_argument("--linear", action="store_true", help="switch the nonlinear term off (exact OU check)")
     p.add_argument("--richardson", action="store_true",
                    help="also run dt/2 and extrapolate the statics: 2 X(dt/2) - X(dt)")
-    p.add_argument("--burn-in", type=float, default=None, help="burn-in time (default 2/(1+g))")
+    p.add_argument("--burn-in", type=float, default=None, help="burn-in time (default 2/(1+g); 0 with --initial)")
+    p.add_argument("--initial", default=None, metavar="FILE",
+                   help="start from equilibrium: an .npz of states (R, 2n_max+1, n_max+1) with g, nmax, dealias, seed "
+                        "(python -m validation sample --save-states FILE), one state per realization")
     p.add_argument("--out", default=None, help="write FILE.npz, or FILE.h5 with h5py (parameters, seed, version, statistics, C(t)); "
                         "checkpoints FILE.ckpt/ while running")
     p.add_argument("--json", action="store_true", help="print a JSON summary (shells and |n|^2 classes)")
@@ -69,7 +73,7 @@ def run_simulate(a) -> int:
                        realizations=a.realizations, seed=a.seed, integrator=a.integrator,
                        dealias=a.dealias, linear=a.linear, operator=a.operator,
                        workers=a.workers, checkpoint=ckpt, burn_in=a.burn_in,
-                       progress=not a.no_progress, richardson=a.richardson)
+                       progress=not a.no_progress, richardson=a.richardson, initial=a.initial)
     except BlowUpError as e:
         sys.stderr.write(f"{a.prog}: {e}\n")
         return 1

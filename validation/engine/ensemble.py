@@ -1,7 +1,9 @@
 """Ensembles: R realizations batched in chunks, advanced in segments by `validation.engine.runner`.
 
 Determinism: realization r draws all its randomness (initial field, then noise in blocks
-of `NOISE_BLOCK` steps) from its own Generator seeded by SeedSequence(seed).spawn(R)[r];
+of `NOISE_BLOCK` steps) from its own Generator seeded by SeedSequence(seed).spawn(R)[r] (when
+it starts from given states, `validation.initial`: SeedSequence((seed, the states' seed)), so that
+its noise is independent of the sampler's streams, which were seeded by the states' seed);
 realizations are grouped in chunks of fixed size `batch` (a function of R only, never of
 the number of workers), each chunk is stepped as one batched array, and the results are
 concatenated in realization order. So the numbers are bit-identical for any number of
@@ -16,6 +18,8 @@ an uninterrupted run.
 """
 from __future__ import annotations
 
+import functools
+import os
 import threading
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor
@@ -80,16 +84,21 @@ def spec_initial_variance(spec, lat):
     return v
 
 
-def init_chunk(spec, first: int, count: int) -> dict:
-    """Initial state of realizations first..first+count-1."""
+def init_chunk(spec, first: int, count: int, initial=None) -> dict:
+    """Initial state of realizations first..first+count-1: a Gaussian field (variance
+    `spec_initial_variance`) or, with `initial` (`validation.initial.InitialStates`), its states."""
     lat, model, stepper, v0 = _setup(spec)
-    seqs = np.random.SeedSequence(spec.seed).spawn(spec.realizations)[first:first + count]
+    if initial is None:
+        seqs = np.random.SeedSequence(spec.seed).spawn(spec.realizations)[first:first + count]
+    else:  # noise streams independent of the sampler's, which used SeedSequence(initial.seed)
+        seqs = np.random.SeedSequence((spec.seed, initial.seed)).spawn(spec.realizations)[first:first + count]
     xi, rng_states = [], []
     for sq in seqs:
         init_seq, noise_seq = sq.spawn(2)
-        xi.append(gaussian_field(np.random.default_rng(init_seq), lat, v0))
+        if initial is None:
+            xi.append(gaussian_field(np.random.default_rng(init_seq), lat, v0))
         rng_states.append(np.random.default_rng(noise_seq).bit_generator.state)
-    xi = np.stack(xi)
+    xi = np.stack(xi) if initial is None else initial.states[first:first + count].copy()
     mt = MultiTau(spec.levels, spec.p, (count, xi.shape[1] * xi.shape[2]))
     return dict(first=first, count=count, step=0, xi=xi, rng_states=rng_states, corr=mt.state(),
                 step_seconds=0.0)
@@ -160,10 +169,27 @@ def finalize_chunk(spec, state: dict) -> dict:
                 step_seconds=state["step_seconds"])
 
 
-def init_task(spec, i: int) -> dict:
+def init_task(spec, i: int, initial=None) -> dict:
     """Initial state of chunk i (realizations i batch .. i batch + batch - 1)."""
     first = i * spec.batch
-    return init_chunk(spec, first, min(spec.batch, spec.realizations - first))
+    return init_chunk(spec, first, min(spec.batch, spec.realizations - first), initial)
+
+
+def _check_initial_marker(checkpoint: str, initial):
+    """A checkpoint directory records what its runs started from (a states digest, or 'gaussian');
+    resuming from different initial states is an error."""
+    os.makedirs(checkpoint, exist_ok=True)
+    path = os.path.join(checkpoint, "initial.txt")
+    want = "gaussian" if initial is None else initial.digest
+    if os.path.exists(path):
+        with open(path) as f:
+            have = f.read().strip()
+    else:  # a directory with task checkpoints but no marker started from the Gaussian field
+        have = "gaussian" if any(n.startswith("task") for n in os.listdir(checkpoint)) else want
+    if have != want:
+        raise ValueError(f"checkpoint {checkpoint} was started from different initial states; remove it")
+    with open(path, "w") as f:
+        f.write(want + "\n")
 
 
 def default_segment(spec) -> int:
@@ -174,8 +200,11 @@ def default_segment(spec) -> int:
 
 def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
                  checkpoint: str | None = None, progress=False,
-                 segment: int | None = None, stop_after_segments: int | None = None) -> list | None:
+                 segment: int | None = None, stop_after_segments: int | None = None,
+                 initial=None) -> list | None:
     """Run all chunks to spec.total_steps; returns the finalized chunks in order.
+
+    initial: `validation.initial.InitialStates` (one state per realization) or None (Gaussian).
 
     progress: True for a bar on stderr, or a callable receiving the realization-steps done.
     stop_after_segments (testing aid): see `run_tasks`; returns None.
@@ -189,8 +218,11 @@ def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
     ex = executor or (ProcessPoolExecutor(workers) if workers > 1 else InlineExecutor())
     bar = None if callable(progress) else progress_bar(total * R, "simulate", bool(progress))
     report = progress if callable(progress) else (lambda done: bar.update(done - bar.n))
+    if checkpoint:
+        _check_initial_marker(checkpoint, initial)
+    init = init_task if initial is None else functools.partial(init_task, initial=initial)
     try:
-        states = run_tasks(spec, init_task, run_segment, -(-R // spec.batch), total, segment,
+        states = run_tasks(spec, init, run_segment, -(-R // spec.batch), total, segment,
                            executor=ex, checkpoint=checkpoint,
                            on_progress=lambda sts: report(sum(s["step"] * s["count"] for s in sts)),
                            stop_after_segments=stop_after_segments)
