@@ -122,8 +122,69 @@ def test_cli_initial(tmp_path):
     assert p.returncode == 0, p.stderr
     s = json.loads(p.stdout)
     assert s["realizations"] == 2 and s["burn_in_steps"] == 0
-    for bad in (["--realizations", "3"], ["--dealias", "aliased"]):
-        q = subprocess.run(cmd + bad, capture_output=True, text=True, timeout=120)
-        assert q.returncode == 2 and q.stderr.count("\n") == 1 and "Traceback" not in q.stderr, q.stderr
+    q = subprocess.run(cmd + ["--realizations", "3"], capture_output=True, text=True, timeout=120)
+    assert q.returncode == 2 and q.stderr.count("\n") == 1 and "one per realization" in q.stderr, q.stderr
     q = subprocess.run(cmd[:-1] + [str(tmp_path / "nope.npz")], capture_output=True, text=True, timeout=120)
     assert q.returncode == 2 and q.stderr.count("\n") == 1 and "not a states file" in q.stderr, q.stderr
+
+
+TARGET = dict(g=G, nmax=NMAX, time=1.0, realizations=32, seed=1)
+
+
+def test_target_error_is_reached_at_the_estimated_cost():
+    """Batches of new realizations until the relative s.e. of Γ_dyn and Γ_stat of |n|^2 = 1 is
+    <= 0.08; the pilot's estimate of the realizations and of the wall time is within a factor 2
+    of what the run took."""
+    lines = []
+    res = simulate(**TARGET, target_error=0.08, log=lines.append)
+    t = res.extra["target"]
+    c = res.n2class
+    assert res.converged and t["batches"] > 1 and res.realizations > 32
+    assert c.gamma_dynamic_err[0] <= 0.08 * c.gamma_dynamic[0] and c.gamma_static_err[0] <= 0.08 * c.gamma_static[0]
+    est = t["estimate"]
+    assert len(lines) == 1 and f"about {est['realizations']} realizations" in lines[0] and "CPU-hours" in lines[0]
+    assert 0.5 < res.realizations / est["realizations"] < 2
+    pilot_seconds = float(lines[0].split(" in ")[1].split(" s")[0])
+    assert 0.5 < res.wall_seconds / (pilot_seconds + est["wall_seconds"]) < 2
+
+
+def test_target_error_resumes(tmp_path):
+    """Interrupted and resumed, a target_error run ends with the numbers of an uninterrupted one,
+    which are those of one run of all its realizations (bit for bit; the per-mode C to rounding,
+    its sum over chunks being grouped by batch)."""
+    args = dict(TARGET, time=0.5, realizations=8, target_error=0.2, _segment=64)
+    ref = simulate(**args)
+    assert ref.extra["target"]["batches"] > 1
+    ck = str(tmp_path / "ck")
+    for _ in range(50):  # interrupted after every 3 segments, resumed
+        res = simulate(**args, checkpoint=ck, _stop_after_segments=3)
+        if res is not None:
+            break
+    assert res is not None and res.realizations == ref.realizations
+    assert np.array_equal(res.n2class.gamma_dynamic, ref.n2class.gamma_dynamic)
+    assert np.array_equal(res.shell.C, ref.shell.C) and np.array_equal(res.mode.C, ref.mode.C)
+    one = simulate(**dict(args, realizations=ref.realizations, target_error=None))
+    for a, b in ((one.n2class, ref.n2class), (one.shell, ref.shell)):
+        assert all(np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True)
+                   for f in ("gamma_dynamic", "gamma_dynamic_err", "gamma_static", "gamma_static_err", "C"))
+    assert np.array_equal(one.mode.variance, ref.mode.variance)
+    assert np.allclose(one.mode.C, ref.mode.C, rtol=1e-13, atol=1e-15)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(target_error=0.0), "target_error"), (dict(target_error=0.1, target_class=3), "target_class"),
+    (dict(target_error=0.1, realizations=1), "pilot"), (dict(target_error=0.1, richardson=True), "richardson")])
+def test_target_error_arguments(kw, match):
+    with pytest.raises(ValueError, match=match):
+        simulate(G, NMAX, steps=64, **kw)
+
+
+def test_cli_target_error(tmp_path):
+    cmd = [sys.executable, "-m", "validation", "simulate", "--g", str(G), "--nmax", str(NMAX), "--time", "0.5",
+           "--realizations", "8", "--no-progress", "--target-error", "0.3", "--json"]
+    p = subprocess.run(cmd + ["--out", str(tmp_path / "r.npz")], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "pilot: 8 realizations" in p.stderr and "CPU-hours" in p.stderr
+    assert json.loads(p.stdout)["realizations"] >= 8 and not (tmp_path / "r.ckpt").exists()
+    q = subprocess.run(cmd + ["--target-class", "3"], capture_output=True, text=True, timeout=120)
+    assert q.returncode == 2 and q.stderr.count("\n") == 1 and "target_class" in q.stderr, q.stderr

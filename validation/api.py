@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time as _time
 from dataclasses import dataclass, field
 
@@ -59,6 +60,7 @@ from .engine.integrators import C_ETD, INTEGRATORS, paper_duration, pow2_below, 
 from .engine.lattice import CompactLattice, gamma_sce
 from .engine.measure import Statistics, levels_for, summarize
 from .engine.model import DEALIAS, grid_size
+from .engine.runner import spec_hash
 from .initial import initial_states
 from .io import save
 from .richardson import richardson as extrapolate
@@ -258,35 +260,143 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
                           gamma_max=gamma_max, gamma_nl=gamma_nl)
 
 
-def _run(spec: SimulationSpec, fit_window, *, executor, workers, checkpoint, progress, segment,
-         stop_after_segments, initial=None) -> SimulationResult | None:
-    """Run one spec through the engine and reduce the chunks to a SimulationResult."""
+def _run_data(spec: SimulationSpec, *, executor, workers, checkpoint, progress, segment,
+              stop_after_segments, initial=None, offset=0) -> dict | None:
+    """Run one spec through the engine: the per-realization arrays of its chunks (None if stopped)."""
     t0 = _time.perf_counter()
     finals = run_ensemble(spec, executor=executor, workers=int(workers), checkpoint=checkpoint,
                           progress=progress, segment=segment, stop_after_segments=stop_after_segments,
-                          initial=initial)
+                          initial=initial, offset=offset)
     if finals is None:
         return None
-    elapsed = _time.perf_counter() - t0
+    return dict(var=np.concatenate([c["var"] for c in finals]),
+                C_class=np.concatenate([c["C_class"] for c in finals]),
+                C_shell=np.concatenate([c["C_shell"] for c in finals]),
+                C_mode_sum=sum(c["C_mode_sum"] for c in finals), lag_samples=finals[0]["lag_samples"],
+                step_seconds=float(sum(c["step_seconds"] for c in finals)),
+                elapsed=_time.perf_counter() - t0)
+
+
+def _merge(parts: list) -> dict:
+    """The data of several runs of independent realizations, in realization order."""
+    cat = {k: np.concatenate([d[k] for d in parts]) for k in ("var", "C_class", "C_shell")}
+    return dict(cat, C_mode_sum=sum(d["C_mode_sum"] for d in parts), lag_samples=parts[0]["lag_samples"],
+                step_seconds=float(sum(d["step_seconds"] for d in parts)),
+                elapsed=float(sum(d["elapsed"] for d in parts)))
+
+
+def _result(spec: SimulationSpec, data: dict, fit_window) -> SimulationResult:
+    """Reduce the per-realization arrays to a SimulationResult."""
     lat = CompactLattice(spec.nmax)
-    var = np.concatenate([c["var"] for c in finals])
-    Ccl = np.concatenate([c["C_class"] for c in finals])
-    Csh = np.concatenate([c["C_shell"] for c in finals])
+    var = data["var"]
     dts = spec.dt * spec.sample_every
-    lags = finals[0]["lag_samples"] * dts
-    st = summarize(lat, var, Ccl, Csh, lags, dts, tuple(fit_window))
+    lags = data["lag_samples"] * dts
+    st = summarize(lat, var, data["C_class"], data["C_shell"], lags, dts, tuple(fit_window))
     R = var.shape[0]
     mv = var.mean(0).reshape(lat.shape)
     mve = (var.std(0, ddof=1) / np.sqrt(R)).reshape(lat.shape) if R > 1 else np.full(lat.shape, np.nan)
-    mode_C = (sum(c["C_mode_sum"] for c in finals) / R).reshape((len(lags),) + lat.shape)
+    mode_C = (data["C_mode_sum"] / R).reshape((len(lags),) + lat.shape)
+    elapsed = data["elapsed"]
     return SimulationResult(
         g=spec.g, nmax=spec.nmax, dt=spec.dt, steps=spec.steps, burn_in_steps=spec.burn_in_steps,
         realizations=R, seed=spec.seed, integrator=spec.integrator, dealias=spec.dealias,
         linear=spec.linear, operator=spec.operator, sample_every=spec.sample_every,
         fit_window=tuple(float(x) for x in fit_window), wall_seconds=elapsed, elapsed_seconds=elapsed,
-        extra=dict(chunk_step_seconds=float(sum(c["step_seconds"] for c in finals))),
+        extra=dict(chunk_step_seconds=data["step_seconds"]),
         version=sce.__version__, lags=lags, shell=st["shell"], n2class=st["class"],
         mode=ModeStatistics(mv, mve, mode_C))
+
+
+def _run(spec: SimulationSpec, fit_window, **run) -> SimulationResult | None:
+    """Run one spec through the engine and reduce the chunks to a SimulationResult."""
+    data = _run_data(spec, **run)
+    return None if data is None else _result(spec, data, fit_window)
+
+
+#: the most realizations a target_error run may use (it stops there, converged = False)
+MAX_REALIZATIONS = 100_000
+
+
+def _batch_file(checkpoint, b):
+    return os.path.join(checkpoint, f"batch{b:03d}.npz")
+
+
+def _load_batch(checkpoint, b, spec, offset) -> dict | None:
+    """A finished batch of a target_error run, if its checkpoint holds it (same spec and offset)."""
+    path = checkpoint and _batch_file(checkpoint, b)
+    if not path or not os.path.exists(path):
+        return None
+    with np.load(path) as z:
+        if str(z["spec_hash"]) != spec_hash(spec) or int(z["offset"]) != offset:
+            raise ValueError(f"checkpoint {path} was written with different parameters; remove it")
+        d = {k: z[k] for k in ("var", "C_class", "C_shell", "C_mode_sum", "lag_samples")}
+        return dict(d, step_seconds=float(z["step_seconds"]), elapsed=0.0)  # elapsed: this call's only
+
+
+def _save_batch(checkpoint, b, spec, offset, data):
+    path = _batch_file(checkpoint, b)
+    tmp = path + ".tmp.npz"
+    np.savez(tmp, spec_hash=spec_hash(spec), offset=offset, **data)
+    os.replace(tmp, path)
+
+
+def _to_target(g, nmax, kw, fit_window, run, *, checkpoint, stop_after_segments, target_error,
+               target_class, max_realizations, log) -> SimulationResult | None:
+    """Batches of new realizations until the relative s.e. of Γ_dyn and Γ_stat of the class
+    |n|^2 = target_class is <= target_error (the `simulate` docstring)."""
+    E = float(target_error)
+    if not (math.isfinite(E) and E > 0):
+        raise ValueError(f"target_error must be a number > 0, got {target_error!r}")
+    pilot = build_spec(g, nmax, **kw)
+    if pilot.realizations < 2:
+        raise ValueError("target_error needs a pilot of >= 2 realizations (errors come from their spread)")
+    classes = CompactLattice(pilot.nmax).classes
+    if int(target_class) != target_class or int(target_class) not in classes:
+        raise ValueError(f"target_class must be an |n|^2 of the lattice ({classes[0]}, {classes[1]}, ..., "
+                         f"{classes[-1]}), got {target_class!r}")
+    k = int(np.searchsorted(classes, int(target_class)))
+    parts, done, count, est = [], 0, pilot.realizations, None
+    while True:
+        spec = build_spec(g, nmax, **dict(kw, realizations=count, batch=pilot.batch))
+        b = len(parts)
+        data = _load_batch(checkpoint, b, spec, done)
+        if data is None:
+            data = _run_data(spec, checkpoint=checkpoint and os.path.join(checkpoint, f"batch{b:03d}"),
+                             stop_after_segments=stop_after_segments, offset=done, **run)
+            if data is None:
+                return None
+            if checkpoint:
+                _save_batch(checkpoint, b, spec, done, data)
+        parts.append(data)
+        done += count
+        res = _result(spec, _merge(parts), fit_window)
+        c = res.n2class
+        rel = max(abs(c.gamma_dynamic_err[k] / c.gamma_dynamic[k]), abs(c.gamma_static_err[k] / c.gamma_static[k]))
+        if not math.isfinite(rel):
+            raise ValueError(f"Γ_dyn of the class |n|^2 = {int(target_class)} is not measured by this run "
+                             "(nan: fewer than 3 lags in its fit window); choose another class or a longer run")
+        needed = math.ceil(done * (rel / E) ** 2)
+        if est is None:  # the pilot: cost per realization x realizations needed
+            chunks = -(-pilot.realizations // pilot.batch)
+            wall = data["elapsed"] * min(int(run["workers"]), chunks) / (pilot.realizations * int(run["workers"]))
+            cpu = data["step_seconds"] / pilot.realizations
+            est = dict(pilot_realizations=pilot.realizations, realizations=max(needed, done),
+                       wall_seconds=max(needed - done, 0) * wall, cpu_hours=max(needed, done) * cpu / 3600.0)
+            if log:
+                log(f"pilot: {done} realizations in {data['elapsed']:.3g} s, class |n|^2 = {int(target_class)}: "
+                    f"relative s.e. {rel:.3g} (Γ_dyn and Γ_stat); target {E:g} needs about {est['realizations']} "
+                    f"realizations: estimated {est['wall_seconds']:.3g} s more wall time "
+                    f"({int(run['workers'])} workers), {est['cpu_hours']:.3g} CPU-hours in all")
+        if rel <= E or done >= max_realizations:
+            break
+        step = pilot.batch  # whole chunks; at most 3x the realizations done, so a noisy pilot cannot overshoot far
+        count = min(-(-max(needed - done, step) // step) * step, 3 * done, max_realizations - done)
+    reached = rel <= E
+    return dataclasses.replace(
+        res, converged=reached, message="ok" if reached else
+        f"target error {E:g} not reached with {done} realizations (max_realizations)",
+        extra=dict(res.extra, target=dict(error=E, target_class=int(target_class), relative_error=rel,
+                                          batches=len(parts), estimate=est)))
 
 
 def _richardson_statics(coarse: Statistics, fine: Statistics) -> Statistics:
@@ -300,7 +410,8 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed
              integrator="etd", dealias="exact", linear=False, operator=None, executor=None,
              workers=1, fft_workers=1, checkpoint=None, batch=None, burn_in=None,
              sample_every=1, fit_window=(0.0, 2.0), max_lag=None, progress=False,
-             richardson=False, initial=None, _segment=None,
+             richardson=False, initial=None, target_error=None, target_class=1,
+             max_realizations=MAX_REALIZATIONS, log=None, _segment=None,
              _stop_after_segments=None) -> SimulationResult | None:
     """Run an ensemble of eq:langevin equ nondim and measure statics and dynamics (module doc).
 
@@ -311,6 +422,15 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed
     states; g, nmax and dealias must be the run's and there must be one state per realization
     (else ValueError). The burn-in then defaults to 0 (the states are already in equilibrium),
     and the noise of realization r comes from SeedSequence((seed, the states' seed)).spawn(R)[r].
+
+    target_error=E: run `realizations` (the pilot), then batches of new independent realizations
+    (realization r seeded as always, so the result is that of one run of all of them) until the
+    relative standard error of Γ_dyn and of Γ_stat of the class |n|^2 = target_class is <= E, or
+    max_realizations are done (then converged = False). After the pilot, log (a callable taking a
+    line, e.g. for stderr) receives the estimate: realizations needed = R_pilot (rel. s.e. / E)^2,
+    their wall time and CPU-hours at the pilot's cost per realization (also in
+    extra['target']['estimate']). With a checkpoint directory every batch is checkpointed and a
+    rerun resumes. Not with richardson or initial.
 
     richardson=True: run at dt and dt/2 (same seed, same burn-in and measured time) and return
     the dt/2 result with its static Γ's and variances replaced by the Richardson extrapolation
@@ -333,6 +453,13 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed
     elif realizations is None:
         kw.update(realizations=8)
     run = dict(executor=executor, workers=workers, progress=progress, segment=_segment, initial=initial)
+    if target_error is not None:
+        if richardson or initial is not None:
+            raise ValueError("target_error runs new realizations: not with richardson or initial states")
+        del run["initial"]
+        return _to_target(g, nmax, kw, fit_window, run, checkpoint=checkpoint,
+                          stop_after_segments=_stop_after_segments, target_error=target_error,
+                          target_class=target_class, max_realizations=int(max_realizations), log=log)
     if not richardson:
         return _run(build_spec(g, nmax, **kw), fit_window, checkpoint=checkpoint,
                     stop_after_segments=_stop_after_segments, **run)

@@ -53,6 +53,11 @@ def add_simulate_arguments(p: argparse.ArgumentParser):
     p.add_argument("--initial", default=None, metavar="FILE",
                    help="start from equilibrium: an .npz of states (R, 2n_max+1, n_max+1) with g, nmax, dealias, seed "
                         "(python -m validation sample --save-states FILE), one state per realization")
+    p.add_argument("--target-error", type=float, default=None, metavar="E",
+                   help="run batches of new realizations (--realizations is the pilot) until the relative standard error "
+                        "of Γ_dyn and Γ_stat of the class --target-class is <= E; the pilot's cost estimate goes to stderr")
+    p.add_argument("--target-class", type=int, default=1, metavar="K2",
+                   help="the |n|^2 class of --target-error (default 1)")
     p.add_argument("--out", default=None, help="write FILE.npz, or FILE.h5 with h5py (parameters, seed, version, statistics, C(t)); "
                         "checkpoints FILE.ckpt/ while running")
     p.add_argument("--json", action="store_true", help="print a JSON summary (shells and |n|^2 classes)")
@@ -73,10 +78,14 @@ def run_simulate(a) -> int:
                        realizations=a.realizations, seed=a.seed, integrator=a.integrator,
                        dealias=a.dealias, linear=a.linear, operator=a.operator,
                        workers=a.workers, checkpoint=ckpt, burn_in=a.burn_in,
-                       progress=not a.no_progress, richardson=a.richardson, initial=a.initial)
+                       progress=not a.no_progress, richardson=a.richardson, initial=a.initial,
+                       target_error=a.target_error, target_class=a.target_class,
+                       log=lambda line: sys.stderr.write(f"{a.prog}: {line}\n"))
     except BlowUpError as e:
         sys.stderr.write(f"{a.prog}: {e}\n")
         return 1
+    if not res.converged:
+        sys.stderr.write(f"{a.prog}: {res.message}\n")
     if a.out:
         res.save(a.out)
         shutil.rmtree(ckpt, ignore_errors=True)

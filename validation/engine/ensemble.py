@@ -86,14 +86,15 @@ def spec_initial_variance(spec, lat):
 
 def init_chunk(spec, first: int, count: int, initial=None) -> dict:
     """Initial state of realizations first..first+count-1: a Gaussian field (variance
-    `spec_initial_variance`) or, with `initial` (`validation.initial.InitialStates`), its states."""
+    `spec_initial_variance`) or, with `initial` (`validation.initial.InitialStates`), its states
+    (states[first:first+count])."""
     lat, model, stepper, v0 = _setup(spec)
-    if initial is None:
-        seqs = np.random.SeedSequence(spec.seed).spawn(spec.realizations)[first:first + count]
-    else:  # noise streams independent of the sampler's, which used SeedSequence(initial.seed)
-        seqs = np.random.SeedSequence((spec.seed, initial.seed)).spawn(spec.realizations)[first:first + count]
+    # realization r's seed is SeedSequence(entropy).spawn(R)[r], whatever R is; with initial states
+    # the noise is independent of the sampler's streams, which used SeedSequence(initial.seed)
+    entropy = spec.seed if initial is None else (spec.seed, initial.seed)
     xi, rng_states = [], []
-    for sq in seqs:
+    for r in range(first, first + count):
+        sq = np.random.SeedSequence(entropy, spawn_key=(r,))
         init_seq, noise_seq = sq.spawn(2)
         if initial is None:
             xi.append(gaussian_field(np.random.default_rng(init_seq), lat, v0))
@@ -169,10 +170,10 @@ def finalize_chunk(spec, state: dict) -> dict:
                 step_seconds=state["step_seconds"])
 
 
-def init_task(spec, i: int, initial=None) -> dict:
-    """Initial state of chunk i (realizations i batch .. i batch + batch - 1)."""
+def init_task(spec, i: int, initial=None, offset: int = 0) -> dict:
+    """Initial state of chunk i (realizations offset + i batch .. offset + i batch + batch - 1)."""
     first = i * spec.batch
-    return init_chunk(spec, first, min(spec.batch, spec.realizations - first), initial)
+    return init_chunk(spec, offset + first, min(spec.batch, spec.realizations - first), initial)
 
 
 def _check_initial_marker(checkpoint: str, initial):
@@ -201,10 +202,12 @@ def default_segment(spec) -> int:
 def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
                  checkpoint: str | None = None, progress=False,
                  segment: int | None = None, stop_after_segments: int | None = None,
-                 initial=None) -> list | None:
+                 initial=None, offset: int = 0) -> list | None:
     """Run all chunks to spec.total_steps; returns the finalized chunks in order.
 
     initial: `validation.initial.InitialStates` (one state per realization) or None (Gaussian).
+    offset: run realizations offset .. offset + spec.realizations - 1 (more independent
+    realizations of the same run; with initial states offset must be 0).
 
     progress: True for a bar on stderr, or a callable receiving the realization-steps done.
     stop_after_segments (testing aid): see `run_tasks`; returns None.
@@ -220,7 +223,10 @@ def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
     report = progress if callable(progress) else (lambda done: bar.update(done - bar.n))
     if checkpoint:
         _check_initial_marker(checkpoint, initial)
-    init = init_task if initial is None else functools.partial(init_task, initial=initial)
+    if initial is not None and offset:
+        raise ValueError("initial states hold realizations 0 .. R-1 only (offset must be 0)")
+    init = init_task if initial is None and not offset else functools.partial(init_task, initial=initial,
+                                                                              offset=int(offset))
     try:
         states = run_tasks(spec, init, run_segment, -(-R // spec.batch), total, segment,
                            executor=ex, checkpoint=checkpoint,
