@@ -33,7 +33,10 @@ in-process; results do not depend on it; seeds: SeedSequence(seed).spawn(realiza
 checkpoint (a directory; a rerun with the same arguments resumes and gives identical numbers),
 fit_window, progress (True: a bar on stderr; or a callable receiving realization-steps done) and
 richardson (run dt and dt/2 and extrapolate the statics with `validation.richardson`; ``dt`` in
-the result is then dt/2).
+the result is then dt/2), initial (start from equilibrium states, e.g. the sampler's:
+`validation.initial`; burn-in 0) and target_error / target_class (add batches of realizations
+until the relative standard error of Γ_dyn and Γ_stat of one |n|^2 class is <= target_error, with
+a cost estimate from the pilot batch).
 
 The result: run data (dt, steps, burn_in_steps, wall_seconds = elapsed wall-clock time of the
 stepping phase of this call (a resumed run counts only its own part); extra['chunk_step_seconds']
