@@ -79,7 +79,7 @@ def main(argv=None):
             rel = d1 / d2 - 1.0
             rel_err = abs(d1 / d2) * math.hypot(de1 / d1, de2 / d2)
             for h, (s, e, d, de, c) in ((dt, rows[0]), (dt / 2, rows[1])):
-                print(f"{g:6g} {k2:6d} {h:10.3g} {s * h:7.3f} {T:8.3g} {s:10.5g} {e:8.2g} {d:10.5g} {de:8.2g} "
+                print(f"{g:6g} {k2:6d} {h:10.3g} {s * h:7.2g} {T:8.3g} {s:10.5g} {e:8.2g} {d:10.5g} {de:8.2g} "
                       f"{rel if h == dt else float('nan'):24.4f} {rel_err if h == dt else float('nan'):7.3f} {c:7.1f}",
                       flush=True)
         print(f"# g = {g}: HMC acceptance {acc:.2f}, {hmc_cpu:.1f} CPU s", flush=True)

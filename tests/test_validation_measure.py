@@ -49,6 +49,8 @@ def test_multitau_state_resumes_mid_block(rng):
         assert np.array_equal(u, v)
     with pytest.raises(ValueError, match="does not match"):
         MultiTau(6, p, (2, 4), b.state(), block=16)
+    with pytest.raises(ValueError, match="another layout"):
+        MultiTau(6, p, shape, {"buf": b.hist, "s": 3})
 
 
 def test_fit_and_initial_rate_on_exact_exponentials():

@@ -76,6 +76,8 @@ class MultiTau:
             self.acc = np.zeros((self._lag_rows[-1], self.width))
             self.s = 0
         else:
+            if not {"hist", "acc", "s"} <= set(state):
+                raise ValueError("correlator state of another layout (a checkpoint of an older version?); remove it")
             self.hist, self.acc, self.s = state["hist"], state["acc"], int(state["s"])
             if self.hist.shape != (self._hist_rows[-1], self.width) or self.acc.shape != (self._lag_rows[-1], self.width):
                 raise ValueError("correlator state does not match levels, p, shape and block")
