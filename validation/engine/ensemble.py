@@ -1,7 +1,9 @@
 """Ensembles: R realizations batched in chunks, advanced in segments by `validation.engine.runner`.
 
 Determinism: realization r draws all its randomness (initial field, then noise in blocks
-of `NOISE_BLOCK` steps) from its own Generator seeded by SeedSequence(seed).spawn(R)[r];
+of `NOISE_BLOCK` steps) from its own Generator seeded by SeedSequence(seed).spawn(R)[r] (when
+it starts from given states, `validation.initial`: SeedSequence((seed, the states' seed)), so that
+its noise is independent of the sampler's streams, which were seeded by the states' seed);
 realizations are grouped in chunks of fixed size `batch` (a function of R only, never of
 the number of workers), each chunk is stepped as one batched array, and the results are
 concatenated in realization order. So the numbers are bit-identical for any number of
@@ -16,6 +18,8 @@ an uninterrupted run.
 """
 from __future__ import annotations
 
+import functools
+import os
 import threading
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor
@@ -80,20 +84,25 @@ def spec_initial_variance(spec, lat):
     return v
 
 
-def init_chunk(spec, first: int, count: int) -> dict:
-    """Initial state of realizations first..first+count-1."""
+def init_chunk(spec, first: int, count: int, initial=None) -> dict:
+    """Initial state of realizations first..first+count-1: a Gaussian field (variance
+    `spec_initial_variance`) or, with `initial` (`validation.initial.InitialStates`), its states
+    (states[first:first+count])."""
     lat, model, stepper, v0 = _setup(spec)
-    seqs = np.random.SeedSequence(spec.seed).spawn(spec.realizations)[first:first + count]
+    # realization r's seed is SeedSequence(entropy).spawn(R)[r], whatever R is; with initial states
+    # the noise is independent of the sampler's streams, which used SeedSequence(initial.seed)
+    entropy = spec.seed if initial is None else (spec.seed, initial.seed)
     xi, rng_states = [], []
-    for sq in seqs:
+    for r in range(first, first + count):
+        sq = np.random.SeedSequence(entropy, spawn_key=(r,))
         init_seq, noise_seq = sq.spawn(2)
-        xi.append(gaussian_field(np.random.default_rng(init_seq), lat, v0))
+        if initial is None:
+            xi.append(gaussian_field(np.random.default_rng(init_seq), lat, v0))
         rng_states.append(np.random.default_rng(noise_seq).bit_generator.state)
-    xi = np.stack(xi)
-    nm = xi.shape[1] * xi.shape[2]
-    mt = MultiTau(spec.levels, spec.p, (count, nm))
-    return dict(first=first, count=count, step=0, xi=xi, rng_states=rng_states,
-                var_sum=np.zeros((count, nm)), nsamp=0, corr=mt.state(), step_seconds=0.0)
+    xi = np.stack(xi) if initial is None else initial.states[first:first + count].copy()
+    mt = MultiTau(spec.levels, spec.p, (count, xi.shape[1] * xi.shape[2]))
+    return dict(first=first, count=count, step=0, xi=xi, rng_states=rng_states, corr=mt.state(),
+                step_seconds=0.0)
 
 
 def run_segment(spec, state: dict, nsteps: int) -> dict:
@@ -106,31 +115,24 @@ def run_segment(spec, state: dict, nsteps: int) -> dict:
         rngs.append(r)
     xi = state["xi"].copy()
     B = xi.shape[0]
-    nm = xi.shape[1] * xi.shape[2]
-    mt = MultiTau(spec.levels, spec.p, (B, nm), {k: v.copy() for k, v in state["corr"].items()})
-    var_sum = state["var_sum"].copy()
-    nsamp = int(state["nsamp"])
+    mt = MultiTau(spec.levels, spec.p, (B, xi.shape[1] * xi.shape[2]),
+                  {k: v.copy() for k, v in state["corr"].items()})
     step = int(state["step"])
     bound = BLOWUP_FACTOR * np.where(v0 > 0, v0, np.inf)
     bound[0, 0] = np.inf
     t0 = time.perf_counter()
     end = step + nsteps
     with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, not warned
-        acc = [var_sum, nsamp]
-        _loop(spec, lat, stepper, rngs, xi, mt, acc, step, end, bound)
-    var_sum, nsamp = acc
-    step = end
+        _loop(spec, lat, stepper, rngs, xi, mt, step, end, bound)
     secs = state["step_seconds"] + (time.perf_counter() - t0)
-    return dict(first=state["first"], count=B, step=step, xi=xi,
-                rng_states=[r.bit_generator.state for r in rngs], var_sum=var_sum, nsamp=nsamp,
-                corr=mt.state(), step_seconds=secs)
+    return dict(first=state["first"], count=B, step=end, xi=xi,
+                rng_states=[r.bit_generator.state for r in rngs], corr=mt.state(), step_seconds=secs)
 
 
-def _loop(spec, lat, stepper, rngs, xi, mt, acc, step, end, bound):
+def _loop(spec, lat, stepper, rngs, xi, mt, step, end, bound):
     B = xi.shape[0]
-    nm = xi.shape[1] * xi.shape[2]
+    flat = xi.reshape(B, -1)  # a view: the sample the correlator sees
     burn, every = spec.burn_in_steps, spec.sample_every
-    var_sum = acc[0]
     while step < end:
         nb = min(NOISE_BLOCK, end - step)
         w = unit_noise_batch(rngs, lat, NOISE_BLOCK)  # always a full block: resumable
@@ -138,11 +140,6 @@ def _loop(spec, lat, stepper, rngs, xi, mt, acc, step, end, bound):
             stepper.step(xi, w[k])
             step += 1
             if step > burn and (step - burn) % every == 0:
-                flat = xi.reshape(B, nm)
-                a2 = flat.real**2 + flat.imag**2
-                a2[:, 0] = 0.0
-                var_sum += a2
-                acc[1] += 1
                 mt.add(flat)
         bad = (not np.isfinite(xi).all()) or bool(np.any(np.abs(xi) ** 2 > bound))
         if bad:
@@ -152,27 +149,48 @@ def _loop(spec, lat, stepper, rngs, xi, mt, acc, step, end, bound):
 
 
 def finalize_chunk(spec, state: dict) -> dict:
-    """Per-realization time averages and normalised class/shell correlations of a chunk."""
+    """Per-realization time averages and normalised class/shell correlations of a chunk.
+
+    The variance <|xi_n|^2> is the correlator's lag-0 mean (the zero mode excluded: 0)."""
     lat, *_ = _setup(spec)
     B = state["count"]
-    mt = MultiTau(spec.levels, spec.p, (B, state["var_sum"].shape[1]), state["corr"])
-    cnt = mt.flat(mt.cnt)  # (nlags,)
+    nm = state["xi"].shape[1] * state["xi"].shape[2]
+    mt = MultiTau(spec.levels, spec.p, (B, nm), state["corr"])
+    acc, cnt = mt.sums()
     ok = cnt > 0
-    acc = mt.flat(mt.acc)[ok] / cnt[ok][:, None, None]  # (nlags, B, nm)
+    acc = acc[ok] / cnt[ok][:, None, None]  # (nlags, B, nm)
     c0 = acc[0]
     with np.errstate(invalid="ignore", divide="ignore"):
         cn = np.where(c0 > 0, acc / np.where(c0 > 0, c0, 1.0), 0.0)  # each mode by its own variance
     cn = np.moveaxis(cn, 1, 0)  # (B, nlags, nm)
-    var = state["var_sum"] / max(state["nsamp"], 1)
+    var = c0.copy()
+    var[:, 0] = 0.0
     return dict(var=var, C_class=cn @ lat.class_matrix.T, C_shell=cn @ lat.shell_matrix.T,
                 C_mode_sum=cn.sum(0), lag_samples=mt.lags()[ok], step=state["step"],
                 step_seconds=state["step_seconds"])
 
 
-def init_task(spec, i: int) -> dict:
-    """Initial state of chunk i (realizations i batch .. i batch + batch - 1)."""
+def init_task(spec, i: int, initial=None, offset: int = 0) -> dict:
+    """Initial state of chunk i (realizations offset + i batch .. offset + i batch + batch - 1)."""
     first = i * spec.batch
-    return init_chunk(spec, first, min(spec.batch, spec.realizations - first))
+    return init_chunk(spec, offset + first, min(spec.batch, spec.realizations - first), initial)
+
+
+def _check_initial_marker(checkpoint: str, initial):
+    """A checkpoint directory records what its runs started from (a states digest, or 'gaussian');
+    resuming from different initial states is an error."""
+    os.makedirs(checkpoint, exist_ok=True)
+    path = os.path.join(checkpoint, "initial.txt")
+    want = "gaussian" if initial is None else initial.digest
+    if os.path.exists(path):
+        with open(path) as f:
+            have = f.read().strip()
+    else:  # a directory with task checkpoints but no marker started from the Gaussian field
+        have = "gaussian" if any(n.startswith("task") for n in os.listdir(checkpoint)) else want
+    if have != want:
+        raise ValueError(f"checkpoint {checkpoint} was started from different initial states; remove it")
+    with open(path, "w") as f:
+        f.write(want + "\n")
 
 
 def default_segment(spec) -> int:
@@ -183,8 +201,13 @@ def default_segment(spec) -> int:
 
 def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
                  checkpoint: str | None = None, progress=False,
-                 segment: int | None = None, stop_after_segments: int | None = None) -> list | None:
+                 segment: int | None = None, stop_after_segments: int | None = None,
+                 initial=None, offset: int = 0) -> list | None:
     """Run all chunks to spec.total_steps; returns the finalized chunks in order.
+
+    initial: `validation.initial.InitialStates` (one state per realization) or None (Gaussian).
+    offset: run realizations offset .. offset + spec.realizations - 1 (more independent
+    realizations of the same run; with initial states offset must be 0).
 
     progress: True for a bar on stderr, or a callable receiving the realization-steps done.
     stop_after_segments (testing aid): see `run_tasks`; returns None.
@@ -198,8 +221,14 @@ def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
     ex = executor or (ProcessPoolExecutor(workers) if workers > 1 else InlineExecutor())
     bar = None if callable(progress) else progress_bar(total * R, "simulate", bool(progress))
     report = progress if callable(progress) else (lambda done: bar.update(done - bar.n))
+    if checkpoint:
+        _check_initial_marker(checkpoint, initial)
+    if initial is not None and offset:
+        raise ValueError("initial states hold realizations 0 .. R-1 only (offset must be 0)")
+    init = init_task if initial is None and not offset else functools.partial(init_task, initial=initial,
+                                                                              offset=int(offset))
     try:
-        states = run_tasks(spec, init_task, run_segment, -(-R // spec.batch), total, segment,
+        states = run_tasks(spec, init, run_segment, -(-R // spec.batch), total, segment,
                            executor=ex, checkpoint=checkpoint,
                            on_progress=lambda sts: report(sum(s["step"] * s["count"] for s in sts)),
                            stop_after_segments=stop_after_segments)
