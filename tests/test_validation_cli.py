@@ -349,12 +349,12 @@ def test_cli_resumes_from_its_checkpoint(tmp_path, capsys):
     for tamper in (False, True):
         ckpt = tmp_path / "run.ckpt"
         assert simulate(g, n, checkpoint=str(ckpt), _segment=128, _stop_after_segments=1, **kw) is None
-        (task,) = sorted(ckpt.iterdir())
+        (task,) = sorted(ckpt.glob("task*.npz"))
         with np.load(task) as z:
             saved = dict(z)
         assert json.loads(str(saved["meta"]))["step"] == 128  # interrupted after one segment
         if tamper:
-            saved["var_sum"] = 2 * saved["var_sum"]
+            saved["corr.acc"] = 2 * saved["corr.acc"]  # the correlator's sums (lag 0: the variance)
             np.savez(task, **saved)
         d = cli_json(args + ["--out", str(out)], capsys)
         assert not ckpt.exists()
