@@ -8,7 +8,8 @@ Layers (nothing imports from a layer above it):
   `simulate`, their spec and result types), `validation.io` (result files),
   `validation.richardson` (the time-step extrapolation);
 * `validation.verdict`, `validation.report`, `validation.report_runs`;
-* `validation.cli`: ``python -m validation simulate|verdict|report ...`` (``--help`` on each).
+* `validation.sampling` (`sample`, the exact HMC sampler of exp(-2E) and its result);
+* `validation.cli`: ``python -m validation simulate|sample|verdict|report ...`` (``--help`` on each).
 
 >>> from validation import simulate
 >>> res = simulate(g=0.5, nmax=8, steps=20000, realizations=4, seed=1)   # doctest: +SKIP
@@ -18,6 +19,8 @@ from .api import (BATCH_POINTS, ModeStatistics, SimulationResult, SimulationSpec
                   coarse_dt, simulate)
 from .engine.integrators import BlowUpError
 from .io import HDF5_SUFFIXES
+from .sampling import SampleResult, StaticStatistics, load_states, sample
 
 __all__ = ["simulate", "SimulationSpec", "SimulationResult", "Statistics", "ModeStatistics", "build_spec",
            "coarse_dt", "BlowUpError", "HDF5_SUFFIXES", "BATCH_POINTS"]
+__all__ += ["sample", "SampleResult", "StaticStatistics", "load_states"]

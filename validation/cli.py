@@ -1,4 +1,4 @@
-"""The command line: ``python -m validation simulate|verdict|report ...`` (``--help`` on each).
+"""The command line: ``python -m validation simulate|sample|verdict|report ...`` (``--help`` on each).
 
 simulate: eq:langevin equ nondim (see `validation.api`). Without --time/--steps the paper's
 duration rule applies (sec:simulations). --out FILE.npz (or FILE.h5, with h5py) writes parameters,
@@ -6,6 +6,8 @@ seed, package version, per-mode/shell/class statistics and correlation functions
 checkpoint directory FILE.ckpt/ is kept while running (removed on success): rerunning the same
 command after an interruption resumes and ends with the same numbers. --json prints the summary.
 A progress bar goes to stderr.
+
+sample: exact equilibrium statics by Hybrid Monte Carlo (see `validation.sampling`).
 
 verdict: `validation.verdict`; report: `validation.report`. Bad input: one line on stderr, exit
 status 2 (a diverged integration: exit status 1).
@@ -90,9 +92,78 @@ def run_simulate(a) -> int:
     return 0
 
 
+SAMPLE_DESCRIPTION = ("Exact equilibrium statics: Hybrid Monte Carlo of exp(-2E) (exact dealiasing), "
+                      "Γ_stat per shell and |n|^2 class with errors from R independent chains, the "
+                      "acceptance rate, the tuned leapfrog step and the integrated autocorrelation time "
+                      "of the shell variances. Bad input: one line on stderr, exit status 2.")
+
+
+def add_sample_arguments(p: argparse.ArgumentParser):
+    """The sample subcommand's options."""
+    p.add_argument("--g", type=float, required=True, help="the coupling g of eq:langevin equ nondim (>= 0)")
+    p.add_argument("--nmax", type=int, required=True, help="modes |n_x|,|n_y| <= n_max")
+    p.add_argument("--chains", type=int, default=4, help="independent chains R (errors from their spread)")
+    p.add_argument("--trajectories", type=int, default=1000,
+                   help="measured trajectories per chain after burn-in (with --target-error: the cap)")
+    p.add_argument("--burn-in", type=int, default=200, help="burn-in trajectories per chain (eps, nleap tuned there)")
+    p.add_argument("--seed", type=int, default=0, help="root seed: chain r uses SeedSequence(seed).spawn(R)[r]")
+    p.add_argument("--workers", type=int, default=1, help="processes (results do not depend on it)")
+    p.add_argument("--scheduler", default=None, help="a dask.distributed scheduler address (instead of --workers)")
+    p.add_argument("--checkpoint", default=None, help="checkpoint directory: a rerun resumes with identical numbers")
+    p.add_argument("--target-error", type=float, default=None,
+                   help="run until the relative standard error of Γ_stat at shell K is <= E")
+    p.add_argument("--target-shell", type=int, default=1, help="the shell K of --target-error and the progress bar")
+    p.add_argument("--mass", choices=["sce", "scsa"], default="sce",
+                   help="mass matrix 4Γ_n: the discrete SCE (default) or the screened lattice theory")
+    p.add_argument("--eps", type=float, default=None, help="fixed leapfrog step (default: tuned toward acceptance 0.8)")
+    p.add_argument("--nleap", type=int, default=None, help="fixed leapfrog steps per trajectory (default ceil((π/2)/eps))")
+    p.add_argument("--linear", action="store_true", help="switch the nonlinear term off (exact check)")
+    p.add_argument("--out", default=None, help="write the result to FILE.npz")
+    p.add_argument("--save-states", default=None,
+                   help="write FILE.npz: states (R, 2n_max+1, n_max+1) complex128, the final state of each chain, with g, nmax, dealias, seed")
+    p.add_argument("--json", action="store_true", help="print a JSON summary (shells and |n|^2 classes)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def run_sample(a) -> int:
+    """The sample subcommand; a user's mistake raises ValueError."""
+    from .sampling import make_executor, sample  # noqa: PLC0415 -- only this command needs it
+
+    out = a.out if a.out is None or a.out.endswith(".npz") else a.out + ".npz"
+    executor, close = make_executor(1, a.scheduler) if a.scheduler else (None, lambda: None)
+    try:
+        res = sample(a.g, a.nmax, chains=a.chains, trajectories=a.trajectories, burn_in=a.burn_in,
+                     seed=a.seed, executor=executor, workers=a.workers, checkpoint=a.checkpoint,
+                     target_error=a.target_error, target_shell=a.target_shell, mass=a.mass, eps=a.eps,
+                     nleap=a.nleap, linear=a.linear, progress=not a.no_progress,
+                     log=lambda line: sys.stderr.write(line + "\n"))
+    finally:
+        close()
+    if out:
+        res.save(out)
+    if a.save_states:
+        res.save_states(a.save_states)
+    s = res.summary()
+    if a.json:
+        sys.stdout.write(dumps(s) + "\n")
+    else:
+        print(f"g={res.g} nmax={res.nmax} R={res.chains} trajectories={res.trajectories} (+{res.burn_in} burn-in) "
+              f"mass={res.mass} eps={res.eps:.4g} nleap={res.nleap} acceptance={res.acceptance:.3f} "
+              f"wall={res.wall_seconds:.1f}s")
+        print(f"{'shell':>5} {'gamma_static':>14} {'+-':>9} {'variance':>14} {'+-':>9} {'tau_int':>9} {'+-':>9}")
+        f = lambda x: float("nan") if x is None else x  # noqa: E731
+        for sh in s["shells"]:
+            print(f"{sh['n']:5d} {f(sh['gamma_static']):14.6g} {f(sh['gamma_static_err']):9.2g} "
+                  f"{f(sh['variance']):14.6g} {f(sh['variance_err']):9.2g} {f(sh['tau_int']):9.3g} "
+                  f"{f(sh['tau_int_err']):9.2g}")
+    return 0
+
+
 #: name -> (help, description, add_arguments, run)
 COMMANDS = {
     "simulate": ("simulate eq:langevin equ nondim", SIMULATE_DESCRIPTION, add_simulate_arguments, run_simulate),
+    "sample": ("exact equilibrium statics by Hybrid Monte Carlo", SAMPLE_DESCRIPTION, add_sample_arguments,
+               run_sample),
     "verdict": ("simulation vs SCE vs SCSA per shell", verdict.DESCRIPTION, verdict.add_arguments, verdict.run),
     "report": ("the validation report (Section 5 regenerated)", None, report.add_arguments, report.run),
 }

@@ -1,31 +1,39 @@
-"""Exact equilibrium statics by Hybrid Monte Carlo (the validation report's statics).
+"""Exact equilibrium statics by Hybrid Monte Carlo (``validation.sampling`` and the report's statics).
 
-Why: the statics of eq:langevin equ nondim are an equilibrium property -- the stationary density
-is proportional to exp(-2E) (docs/numerics.md, "Gradient flow and equilibrium";
-``FvKModel.energy``). The Langevin simulator must resolve the fastest mode (dt ~ 0.05/Γ_max)
-while ⟨|ξ_1|²⟩ needs ~200 correlation times 1/Γ_1 for a 5% error: ~10⁷ steps at g = 0.01,
-n_max = 20. A Metropolis-corrected sampler has no time-step bias and can be preconditioned so
-that every mode decorrelates at the same rate.
+Why: with exact dealiasing the statics of eq:langevin equ nondim are an equilibrium property -- the
+stationary density is proportional to exp(-2E) (docs/numerics.md, "Gradient flow and equilibrium";
+``FvKModel.energy``). The Langevin simulator must resolve the fastest mode (dt ~ 0.05/Γ_max) while
+⟨|ξ_1|²⟩ needs ~200 correlation times 1/Γ_1 for a 5% error. A Metropolis-corrected sampler has no
+time-step bias and can be preconditioned so that every mode decorrelates at the same rate. With
+``dealias="aliased"`` the Langevin force is not the gradient of any energy the code defines, so
+this sampler (which needs U and its gradient) is defined for ``dealias="exact"`` only.
 
 Method: HMC on the independent real coordinates (Re, Im of each stored mode except the mirrored
 half of the n_y = 0 column and the decoupled zero mode) with potential U = 2E and a diagonal mass
-m_n = 4 Γ_n^SCE (eq:disc integ eq on the same lattice, ``validation.engine.lattice.gamma_sce``),
-so that in the Gaussian (SCE) approximation every coordinate oscillates with angular frequency 1.
-With the Wirtinger convention (force F_n = -dE/dξ_n*), dp/dt = 4 F(q), dq/dt = p/m in
-complex notation, and the kinetic energy is sum over stored modes of (w_n/2) |p_n|²/(2 m_n)
-(w = full-plane weight 2 / 1). Leapfrog with L steps of size ε (ε jittered by ±20% per trajectory
-against resonances, L ε ≈ π/2: a quarter period, which decorrelates a harmonic mode fully), then
-accept with probability min(1, exp(-ΔH)). The chain is exact for any ε: only the acceptance rate
-depends on it.
+m_n = 4 Γ_n, Γ_n the discrete SCE rates (eq:disc integ eq on the same lattice,
+``validation.engine.lattice.gamma_sce``; spec ``mass="sce"``, the default), the screened theory's
+lattice rates (``mass="scsa"``, ``sce.screened.solve_screened_lattice``) or g|n|⁴ (the linear
+model), so that in the Gaussian approximation every coordinate oscillates with angular frequency 1.
+With the Wirtinger convention (force F_n = -dE/dξ_n*), dp/dt = 4 F(q), dq/dt = p/m in complex
+notation, and the kinetic energy is the sum over stored modes of (w_n/2) |p_n|²/(2 m_n) (w the
+full-plane weight, docs/numerics.md, "rfft layout weights"). Leapfrog with L steps of size ε (ε
+jittered uniformly by ±20% per trajectory against resonances), then accept with probability
+min(1, exp(-ΔH)). The chain is exact for any ε: only the acceptance rate depends on it.
+
+Tuning (spec ``tune=True``): during the burn-in, after trajectory t (t = 0, 1, ...) with acceptance
+probability a_t, log ε ← log ε + (a_t − TARGET_ACCEPTANCE)/(t + 1)^0.6 (a Robbins–Monro
+multiplicative rule toward acceptance 0.8) and L = ceil((π/2)/ε) (L ε ≈ π/2, a quarter period of
+the preconditioned Gaussian, which decorrelates a harmonic mode fully; or the spec's ``nleap``
+if given). At the end of the burn-in ε is frozen at the geometric mean of the ε used over its
+second half, and L with it, so the measured chain is a fixed, exact Markov chain.
 
 Chains: R independent chains seeded by SeedSequence(seed).spawn(R); each chain is one task of
 `validation.engine.runner` (``run_chains``), advanced in segments of trajectories, so numbers do
-not depend on the number of workers. Statistics: ⟨|ξ_n|²⟩ per chain after burn-in; Γ_stat per
-shell/class and its standard error from the spread of the R chain means
-(``validation.engine.measure.static_statistics``, as for the Langevin runs).
+not depend on the number of workers. A chain records, per measured trajectory, ⟨|ξ_n|²⟩ sums and
+the shell means of |ξ_n|² (the series for the autocorrelation time, ``integrated_time``).
 
 spec: a dict with g, nmax, dealias, seed, realizations, eps, nleap, burn_in (trajectories),
-trajectories (after burn-in) and optionally linear.
+optionally trajectories (``run_chains``), linear, mass ("sce" | "scsa") and tune.
 """
 from __future__ import annotations
 
@@ -42,29 +50,55 @@ from .runner import run_tasks
 
 #: trajectories per segment of a chain
 SEGMENT = 250
+#: the acceptance rate the burn-in tunes ε toward
+TARGET_ACCEPTANCE = 0.8
+#: the trajectory length L ε of the tuning rule: a quarter period of the preconditioned Gaussian
+TRAJECTORY_LENGTH = 0.5 * math.pi
+#: the first ε of a tuned chain
+EPS_START = 0.3
+MASSES = ("sce", "scsa")
 
 _CACHE: dict = {}
 
 
-def _setup(g: float, nmax: int, dealias: str, linear: bool = False):
-    key = (float(g), int(nmax), dealias, bool(linear))
+def _rates(g: float, nmax: int, linear: bool, mass: str) -> np.ndarray:
+    """The Γ_n of the mass matrix, compact layout (0 at n = 0)."""
+    lat = CompactLattice(nmax)
+    if linear:
+        return g * lat.n4
+    if mass == "sce":
+        return gamma_sce(g, nmax)
+    if mass == "scsa":
+        from sce.screened import solve_screened_lattice  # noqa: PLC0415 -- only for this mass
+        return lat.from_full_plane(solve_screened_lattice(g, nmax).values)
+    raise ValueError(f"mass must be one of {MASSES}, got {mass!r}")
+
+
+def _setup(g: float, nmax: int, dealias: str, linear: bool = False, mass: str = "sce"):
+    key = (float(g), int(nmax), dealias, bool(linear), mass)
     if key not in _CACHE:
         _CACHE.clear()
         lat = CompactLattice(int(nmax))
         model = FvKModel(float(g), lat, dealias, linear=bool(linear))
-        # preconditioner: the SCE rates (nonlinear) or the exact g|n|^4 (linear model)
-        gam = g * lat.n4 if linear else gamma_sce(float(g), int(nmax))
-        mass = 4.0 * np.where(lat.nonzero, gam, 1.0)
+        gam = _rates(float(g), int(nmax), bool(linear), mass)
+        mass_n = 4.0 * np.where(lat.nonzero, gam, 1.0)
         v0 = np.where(lat.nonzero, 0.5 / np.where(lat.nonzero, gam, 1.0), 0.0)
-        _CACHE[key] = (lat, model, mass, v0)
+        _CACHE[key] = (lat, model, mass_n, v0)
     return _CACHE[key]
+
+
+def _spec_setup(spec: dict):
+    return _setup(spec["g"], spec["nmax"], spec["dealias"], spec.get("linear", False), spec.get("mass", "sce"))
+
+
+def kinetic(lat: CompactLattice, mass, p) -> np.ndarray:
+    """K(p) = Σ_stored (w/2) |p|²/(2m) per chain."""
+    return np.sum(0.5 * lat.weight * (p.real**2 + p.imag**2) / (2.0 * mass), axis=(-2, -1))
 
 
 def hamiltonian_parts(model: FvKModel, lat: CompactLattice, mass, q, p):
     """(U = 2E(q), K(p)) per chain for arrays (B, 2n+1, n+1)."""
-    U = 2.0 * model.energy(q)
-    K = np.sum(0.5 * lat.weight * (p.real**2 + p.imag**2) / (2.0 * mass), axis=(-2, -1))
-    return U, K
+    return 2.0 * model.energy(q), kinetic(lat, mass, p)
 
 
 def _force(model, lat, q):
@@ -74,27 +108,61 @@ def _force(model, lat, q):
     return f
 
 
+def leapfrog(model, lat, mass, q, p, f, eps: float, nleap: int):
+    """`nleap` leapfrog steps of size eps from (q, p) with force f = F(q): (q', p', F(q')).
+
+    dp/dt = 4F (U = 2E, F = -∂E/∂ξ*), dq/dt = p/m; the map is volume-preserving and reversible:
+    (q', -p') maps back to (q, -p)."""
+    qn, fn = q.copy(), f
+    pn = p + (0.5 * eps) * 4.0 * fn
+    for k in range(nleap):
+        qn = qn + eps * pn / mass
+        lat.symmetrize(qn)
+        qn[..., 0, 0] = 0.0
+        fn = _force(model, lat, qn)
+        pn = pn + (eps if k < nleap - 1 else 0.5 * eps) * 4.0 * fn
+    return qn, pn, fn
+
+
+def nleap_rule(eps: float) -> int:
+    """L = ceil((π/2)/ε): trajectory length L ε ≈ π/2."""
+    return max(1, math.ceil(TRAJECTORY_LENGTH / eps - 1e-12))
+
+
 def init_chain(spec: dict, r: int) -> dict:
-    """Chain r: an initial field with the SCE variance 1/(2Γ_n^SCE) and its generator state."""
-    lat, model, mass, v0 = _setup(spec["g"], spec["nmax"], spec["dealias"], spec.get("linear", False))
+    """Chain r: an initial field with the mass matrix's variance 1/(2Γ_n) and its generator state."""
+    lat, model, mass, v0 = _spec_setup(spec)
     sq = np.random.SeedSequence(spec["seed"]).spawn(spec["realizations"])[r]
     init_seq, mc_seq = sq.spawn(2)
     q = gaussian_field(np.random.default_rng(init_seq), lat, v0)[None]
     q[..., 0, 0] = 0.0
     rng = np.random.default_rng(mc_seq)
-    return dict(r=r, step=0, q=q, rng_state=rng.bit_generator.state,
-                var_sum=np.zeros(lat.shape), nsamp=0, accepted=0, seconds=0.0)
+    state = dict(r=r, step=0, q=q, rng_state=rng.bit_generator.state,
+                 var_sum=np.zeros(lat.shape), nsamp=0, accepted=0, seconds=0.0)
+    if spec.get("tune", False):
+        eps = float(spec["eps"] or EPS_START)
+        state.update(eps=eps, nleap=int(spec["nleap"] or nleap_rule(eps)), log_eps_sum=0.0, log_eps_n=0,
+                     series=np.zeros((0, lat.nmax)))
+    return state
 
 
 def run_chain(spec: dict, state: dict, ntraj: int) -> dict:
     """Advance one chain by `ntraj` HMC trajectories (``step`` counts trajectories)."""
-    lat, model, mass, v0 = _setup(spec["g"], spec["nmax"], spec["dealias"], spec.get("linear", False))
+    lat, model, mass, v0 = _spec_setup(spec)
+    tune = spec.get("tune", False)
     rng = np.random.default_rng()
     rng.bit_generator.state = state["rng_state"]
     q = state["q"].copy()
     var_sum = state["var_sum"].copy()
     nsamp, acc, traj = int(state["nsamp"]), int(state["accepted"]), int(state["step"])
-    eps0, L, burn = spec["eps"], spec["nleap"], spec["burn_in"]
+    burn = spec["burn_in"]
+    if tune:
+        eps0, L = float(state["eps"]), int(state["nleap"])
+        log_sum, log_n = float(state["log_eps_sum"]), int(state["log_eps_n"])
+        series = [state["series"]]
+        shell_mat = lat.shell_matrix
+    else:
+        eps0, L = spec["eps"], spec["nleap"]
     sqm = np.sqrt(2.0 * mass)
     t0 = time.perf_counter()
     f = _force(model, lat, q)
@@ -103,34 +171,48 @@ def run_chain(spec: dict, state: dict, ntraj: int) -> dict:
         p = unit_noise(rng, lat, 1) * sqm  # E|p|^2 = 2m: p_x, p_y ~ N(0, m)
         p[..., 0, 0] = 0.0
         eps = eps0 * (0.8 + 0.4 * rng.random())
-        K0 = np.sum(0.5 * lat.weight * (p.real**2 + p.imag**2) / (2.0 * mass), axis=(-2, -1))
-        qn, fn = q.copy(), f
-        pn = p + (0.5 * eps) * 4.0 * fn
-        for k in range(L):
-            qn = qn + eps * pn / mass
-            lat.symmetrize(qn)
-            qn[..., 0, 0] = 0.0
-            fn = _force(model, lat, qn)
-            pn = pn + (eps if k < L - 1 else 0.5 * eps) * 4.0 * fn
+        K0 = kinetic(lat, mass, p)
+        qn, pn, fn = leapfrog(model, lat, mass, q, p, f, eps, L)
         U1, K1 = hamiltonian_parts(model, lat, mass, qn, pn)
         dH = float((U1 + K1 - U0 - K0)[0])
-        if math.isfinite(dH) and rng.random() < math.exp(min(0.0, -dH)):
+        accept_prob = math.exp(min(0.0, -dH)) if math.isfinite(dH) else 0.0
+        if math.isfinite(dH) and rng.random() < accept_prob:
             q, f, U0 = qn, fn, U1
             if traj >= burn:
                 acc += 1
+        if tune and traj < burn:  # the tuning rule (module docstring); frozen after the burn-in
+            eps0 = math.exp(math.log(eps0) + (accept_prob - TARGET_ACCEPTANCE) / (traj + 1) ** 0.6)
+            if traj >= burn // 2:
+                log_sum += math.log(eps0)
+                log_n += 1
+            if traj == burn - 1:
+                eps0 = math.exp(log_sum / log_n)
+            L = int(spec["nleap"] or nleap_rule(eps0))
         traj += 1
         if traj > burn:
-            var_sum += q[0].real**2 + q[0].imag**2
+            a2 = q[0].real**2 + q[0].imag**2
+            var_sum += a2
             nsamp += 1
-    return dict(r=state["r"], step=traj, q=q, rng_state=rng.bit_generator.state, var_sum=var_sum,
-                nsamp=nsamp, accepted=acc, seconds=state["seconds"] + time.perf_counter() - t0)
+            if tune:
+                series.append((shell_mat @ a2.ravel())[None])
+    out = dict(r=state["r"], step=traj, q=q, rng_state=rng.bit_generator.state, var_sum=var_sum,
+               nsamp=nsamp, accepted=acc, seconds=state["seconds"] + time.perf_counter() - t0)
+    if tune:
+        out.update(eps=eps0, nleap=L, log_eps_sum=log_sum, log_eps_n=log_n, series=np.concatenate(series))
+    return out
+
+
+def chain_variances(states: list) -> np.ndarray:
+    """Per chain the measured ⟨|ξ_n|²⟩, shape (R, nmodes) (0 at n = 0)."""
+    var = np.stack([s["var_sum"].ravel() / max(s["nsamp"], 1) for s in states])
+    var[:, 0] = 0.0
+    return var
 
 
 def summarize_chains(spec: dict, states: list) -> dict:
     """Per shell/class Γ_stat = 1/(2<|ξ|²>) and standard errors from the spread of chain means."""
     lat = CompactLattice(spec["nmax"])
-    var = np.stack([s["var_sum"].ravel() / max(s["nsamp"], 1) for s in states])
-    var[:, 0] = 0.0
+    var = chain_variances(states)
     out = dict(acceptance=float(sum(s["accepted"] for s in states)
                                 / max(1, sum(s["nsamp"] for s in states))),
                wall_seconds=float(sum(s["seconds"] for s in states)),
@@ -140,6 +222,34 @@ def summarize_chains(spec: dict, states: list) -> dict:
         (out[f"{name}_variance"], out[f"{name}_variance_err"], out[f"{name}_gamma_static"],
          out[f"{name}_gamma_static_err"]) = static_statistics(var, mat)
     return out
+
+
+def integrated_time(series: np.ndarray, c: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
+    """Integrated autocorrelation time of each column of series (R, T, K), in trajectories.
+
+    Estimator: the normalised autocorrelation ρ(t) of each chain about its own mean (FFT),
+    averaged over the R chains; τ(W) = 1 + 2 Σ_{t=1}^{W} ρ(t) (so var(mean) = τ σ²/T; τ = 1 for
+    independent samples) with Sokal's automatic window, the smallest W >= c τ(W) (c = 5); error by
+    the Madras–Sokal formula σ_τ = τ √(2(2W + 1)/(R T)). Returns (τ, σ_τ), shape (K,); NaN where
+    the series is too short (T < 2) or constant.
+    """
+    R, T, K = series.shape
+    if T < 2:
+        return np.full(K, np.nan), np.full(K, np.nan)
+    x = series - series.mean(axis=1, keepdims=True)
+    nfft = 1 << (2 * T - 1).bit_length()
+    fx = np.fft.rfft(x, n=nfft, axis=1)
+    acf = np.fft.irfft(fx * np.conj(fx), n=nfft, axis=1)[:, :T].mean(axis=0)  # (T, K)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = acf / acf[0]
+    tau_w = 1.0 + 2.0 * np.cumsum(rho[1:], axis=0)  # τ(W) for W = 1..T-1
+    W = np.arange(1, T)[:, None]
+    ok = W >= c * tau_w
+    has = ok.any(axis=0)
+    w = np.where(has, ok.argmax(axis=0), T - 2)  # no window found: the whole series (flagged by size)
+    tau = tau_w[w, np.arange(K)]
+    tau = np.where(np.isfinite(acf[0]) & (acf[0] > 0), tau, np.nan)
+    return tau, tau * np.sqrt(2.0 * (2.0 * (w + 1) + 1.0) / (R * T))
 
 
 def run_chains(spec: dict, executor, *, checkpoint=None, on_progress=None, segment=SEGMENT,
