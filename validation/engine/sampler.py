@@ -180,7 +180,7 @@ def run_chain(spec: dict, state: dict, ntraj: int) -> dict:
             q, f, U0 = qn, fn, U1
             if traj >= burn:
                 acc += 1
-        if tune and traj < burn:  # the tuning rule (module docstring); frozen after the burn-in
+        if tune and traj < burn and spec["eps"] is None:  # the tuning rule (module docstring)
             eps0 = math.exp(math.log(eps0) + (accept_prob - TARGET_ACCEPTANCE) / (traj + 1) ** 0.6)
             if traj >= burn // 2:
                 log_sum += math.log(eps0)
