@@ -7,9 +7,10 @@ Layers (nothing imports from a layer above it):
 * `validation.bridge` (the theories on the simulated lattice), `validation.api` (`build_spec`,
   `simulate`, their spec and result types), `validation.io` (result files),
   `validation.richardson` (the time-step extrapolation);
+* `validation.sampling` (`sample`: the exact HMC sampler of exp(-2E), its result and states file;
+  also ``python -m validation sample``);
 * `validation.verdict`, `validation.report`, `validation.report_runs`;
-* `validation.sampling` (`sample`, the exact HMC sampler of exp(-2E) and its result);
-* `validation.cli`: ``python -m validation simulate|sample|verdict|report ...`` (``--help`` on each).
+* `validation.cli`: ``python -m validation simulate|verdict|report ...`` (``--help`` on each).
 
 >>> from validation import simulate
 >>> res = simulate(g=0.5, nmax=8, steps=20000, realizations=4, seed=1)   # doctest: +SKIP

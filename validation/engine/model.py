@@ -14,7 +14,8 @@ Dealiasing (docs/numerics.md, "Exact dealiasing")
 FFT-friendly size). L(xi,xi) reaches 2 nmax and fits without aliasing; L(xi,phi) reaches
 3 nmax and aliases only onto |n_i| > nmax, which is discarded: N_n equals the Fourier lattice
 sum exactly (the truncation of the discrete SCE equation, eq:disc integ eq).
-``aliased``: the (2 nmax+1)^2 grid of a plain pseudo-spectral code (the paper's 41 x 41).
+``aliased``: the (2 nmax+1)^2 grid of a plain pseudo-spectral code (the paper's 41 x 41). Both
+products fold there; the result is not a discretisation of the same gradient flow (below).
 
 Transforms are pruned to the band-limited rows/columns: an inverse transform does the
 complex pass along n_x only on the nonzero n_y columns and lets ``irfft`` zero-pad n_y; a
@@ -23,9 +24,13 @@ forward transform keeps only the n_y columns needed before its n_x pass.
 The zero mode decouples (eq: zeroth mode equ): every factor of L carries two derivatives,
 so xi_0 never enters N, and N_0 = 0 (a x (-a) = 0).
 
-Energy (docs/numerics.md, "Gradient flow and equilibrium"): the flow is a gradient flow, force_n = -dE/d conj(xi_n) with
+Energy (docs/numerics.md, "Gradient flow and equilibrium"): with ``exact`` dealiasing the flow is a
+gradient flow, force_n = -dE/d conj(xi_n) with
     E = 1/2 sum_n g|n|^4 |xi_n|^2 + 1/8 sum_{m != 0} |S_m|^2 / |m|^4,   S = FT[L(xi,xi)],
-sums over the full plane, so the stationary density is proportional to exp(-2E).
+sums over the full plane, so the stationary density is proportional to exp(-2E). With ``aliased``
+it is not: `energy` is then E with S_m replaced by its folded grid coefficients, and `drift` is not
+minus its gradient (nor that of any energy defined here), so the aliased dynamics has no exp(-2E)
+stationary state and the HMC sampler (which needs U = 2E and its gradient) is exact-only.
 """
 from __future__ import annotations
 
@@ -171,7 +176,8 @@ class FvKModel:
         return self.nonlinear(xi) - self.rate * xi
 
     def energy(self, xi: np.ndarray) -> np.ndarray:
-        """The energy E above (full-plane sums), per realization (shape xi.shape[:-2])."""
+        """The energy E above (full-plane sums), per realization (shape xi.shape[:-2]); with
+        ``aliased``, S is the folded grid's, and the force is not minus the gradient of this E."""
         w = self.lattice.weight
         e = 0.5 * self.g * np.sum(w * self.lattice.n4 * np.abs(xi) ** 2, axis=(-2, -1))
         if not self.linear:

@@ -5,7 +5,7 @@ stationary density is proportional to exp(-2E) (docs/numerics.md, "Gradient flow
 ``FvKModel.energy``). The Langevin simulator must resolve the fastest mode (dt ~ 0.05/Γ_max) while
 ⟨|ξ_1|²⟩ needs ~200 correlation times 1/Γ_1 for a 5% error. A Metropolis-corrected sampler has no
 time-step bias and can be preconditioned so that every mode decorrelates at the same rate. With
-``dealias="aliased"`` the Langevin force is not the gradient of any energy the code defines, so
+``dealias="aliased"`` the Langevin force is not the gradient of the aliased energy, so
 this sampler (which needs U and its gradient) is defined for ``dealias="exact"`` only.
 
 Method: HMC on the independent real coordinates (Re, Im of each stored mode except the mirrored
