@@ -15,7 +15,8 @@ Then the fitted power p of s/force ∝ (N log N)^p, N = M² grid points.
 Table 2 (--masses): the SCE and SCSA mass matrices at g = 0.01, n_max = 20 (and --masses-nmax):
 τ_int of shell 1 and independent samples per second, 1/(tau1 · s/traj), on one chain each.
 
-usage: python benchmarks/bench_sampler.py [--nmax 16,32,64,128] [--g 0.01] [--masses] [--masses-nmax 20]
+usage: python benchmarks/bench_sampler.py [--nmax 16,32,64,128] [--g 0.01] [--mass scsa|sce] [--masses]
+       [--masses-nmax 20] [--no-scaling]
 """
 import argparse
 import json
@@ -68,6 +69,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--nmax", default="16,32,64,128")
     ap.add_argument("--g", type=float, default=0.01)
+    ap.add_argument("--mass", choices=["sce", "scsa"], default="scsa", help="the mass matrix of table 1")
     ap.add_argument("--masses", action="store_true")
     ap.add_argument("--masses-nmax", default="20")
     ap.add_argument("--no-scaling", action="store_true")
@@ -79,8 +81,8 @@ def main():
         print(json.dumps(one(float(g), nmax, mass, PLAN.get(nmax, (300, 10, 100)))))
         return
     if not a.no_scaling:
-        rows = [child(a.g, int(n), "sce") for n in a.nmax.split(",")]
-        print(f"# HMC sampler, g = {a.g}, mass sce, exact dealiasing, one chain on one core")
+        rows = [child(a.g, int(n), a.mass) for n in a.nmax.split(",")]
+        print(f"# HMC sampler, g = {a.g}, mass {a.mass}, exact dealiasing, one chain on one core")
         print(f"{'nmax':>5} {'M':>5} {'eps':>7} {'L':>4} {'acc':>5} {'s/traj':>9} {'s/force':>9} "
               f"{'tau1':>11} {'T(1%) s':>9} {'peak MB':>8}")
         for r in rows:

@@ -200,9 +200,9 @@ def test_target_error_stops_at_the_target(capsys):
     assert np.array_equal(fixed.shell.gamma_static, res.shell.gamma_static)
 
 
-def test_scsa_mass_samples_the_same_density():
+def test_the_two_masses_sample_the_same_density():
     a = sample(0.2, 3, chains=8, trajectories=150, burn_in=40, seed=6, mass="scsa")
-    b = sample(0.2, 3, chains=8, trajectories=150, burn_in=40, seed=6)
+    b = sample(0.2, 3, chains=8, trajectories=150, burn_in=40, seed=6, mass="sce")
     z = (a.shell.gamma_static - b.shell.gamma_static) / np.hypot(a.shell.gamma_static_err, b.shell.gamma_static_err)
     assert np.all(np.abs(z) < 4.5), z
     assert not np.array_equal(a.eps_chains, b.eps_chains)

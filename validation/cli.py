@@ -113,8 +113,8 @@ def add_sample_arguments(p: argparse.ArgumentParser):
     p.add_argument("--target-error", type=float, default=None,
                    help="run until the relative standard error of Γ_stat at shell K is <= E")
     p.add_argument("--target-shell", type=int, default=1, help="the shell K of --target-error and the progress bar")
-    p.add_argument("--mass", choices=["sce", "scsa"], default="sce",
-                   help="mass matrix 4Γ_n: the discrete SCE (default) or the screened lattice theory")
+    p.add_argument("--mass", choices=["sce", "scsa"], default="scsa",
+                   help="mass matrix 4Γ_n: the screened lattice theory's Γ (default) or the discrete SCE's")
     p.add_argument("--eps", type=float, default=None, help="fixed leapfrog step (default: tuned toward acceptance 0.8)")
     p.add_argument("--nleap", type=int, default=None, help="fixed leapfrog steps per trajectory (default ceil((π/2)/eps))")
     p.add_argument("--linear", action="store_true", help="switch the nonlinear term off (exact check)")

@@ -2,7 +2,8 @@
 
 Samples the equilibrium density ∝ exp(-2E) of eq:langevin equ nondim with exact dealiasing
 (docs/numerics.md, "Gradient flow and equilibrium") by Metropolis-corrected Hybrid Monte Carlo
-(`validation.engine.sampler`: mass 4Γ_n, leapfrog, ε and L tuned in the burn-in, then frozen) and
+(`validation.engine.sampler`: mass 4Γ_n of the screened theory by default, leapfrog, ε and L
+tuned in the burn-in, then frozen) and
 measures Γ_stat = 1/(2⟨|ξ_n|²⟩) (eq:Gamma static) per shell (round|n| = k) and per exact |n|² class
 with standard errors from the spread of R independent chains -- the static fields of
 `validation.simulate`, without time-step bias.
@@ -228,15 +229,16 @@ def make_executor(workers: int, scheduler: str | None = None):
 
 
 def sample(g, nmax, *, chains=4, trajectories=1000, burn_in=200, seed=0, executor: Executor | None = None,
-           workers=1, checkpoint=None, target_error=None, target_shell=1, mass="sce", eps=None, nleap=None,
+           workers=1, checkpoint=None, target_error=None, target_shell=1, mass="scsa", eps=None, nleap=None,
            dealias="exact", linear=False, progress=False, log=None, _segment=SEGMENT,
            _stop_after_segments=None) -> SampleResult | None:
     """Sample exp(-2E) with R = `chains` HMC chains and measure the statics (module docstring).
 
     trajectories: measured trajectories per chain after `burn_in` (with target_error: the cap).
     eps, nleap: fixed leapfrog step and steps (default: tuned in the burn-in; nleap given alone is
-    kept while ε is tuned). mass: "sce" (4Γ_n of eq:disc integ eq, default) or "scsa" (the
-    screened lattice theory's rates). progress: a tqdm bar on stderr with the current relative
+    kept while ε is tuned). mass: 4Γ_n with "scsa" (the screened lattice theory's rates, the
+    default: fewer force evaluations per independent sample than "sce" at g = 0.01, n_max = 20,
+    benchmarks/bench_sampler.py --masses) or "sce" (eq:disc integ eq). progress: a tqdm bar on stderr with the current relative
     standard error of shell `target_shell` and an ETA. log: a callable receiving text lines (the
     target-error cost estimate). _segment, _stop_after_segments: testing aids (see
     `validation.engine.runner.run_tasks`; a stopped run returns None).

@@ -11,9 +11,9 @@ this sampler (which needs U and its gradient) is defined for ``dealias="exact"``
 Method: HMC on the independent real coordinates (Re, Im of each stored mode except the mirrored
 half of the n_y = 0 column and the decoupled zero mode) with potential U = 2E and a diagonal mass
 m_n = 4 Γ_n, Γ_n the discrete SCE rates (eq:disc integ eq on the same lattice,
-``validation.engine.lattice.gamma_sce``; spec ``mass="sce"``, the default), the screened theory's
-lattice rates (``mass="scsa"``, ``sce.screened.solve_screened_lattice``) or g|n|⁴ (the linear
-model), so that in the Gaussian approximation every coordinate oscillates with angular frequency 1.
+``validation.engine.lattice.gamma_sce``; spec ``mass="sce"``, the spec's default), the screened
+theory's lattice rates (``mass="scsa"``, ``sce.screened.solve_screened_lattice``; the default of
+``validation.sample``) or g|n|⁴ (the linear model), so that in the Gaussian approximation every coordinate oscillates with angular frequency 1.
 With the Wirtinger convention (force F_n = -dE/dξ_n*), dp/dt = 4 F(q), dq/dt = p/m in complex
 notation, and the kinetic energy is the sum over stored modes of (w_n/2) |p_n|²/(2 m_n) (w the
 full-plane weight, docs/numerics.md, "rfft layout weights"). Leapfrog with L steps of size ε (ε
