@@ -23,15 +23,24 @@ def _z(st, exact):
 
 
 # ------------------------------------------------------------------------------------------
-def test_linear_model_exact_per_class():
-    """Linear model: Γ_stat = g|n|⁴ exactly. z per class from R = 16 chains (t with 15 dof,
-    E z² = 15/13); χ²/K must stay below 2.2 and every |z| below 4.5."""
+def _linear_shell_gamma(g, nmax):
+    """Γ_stat per shell of the linear model: 1/(2 · shell mean of 1/(2g|n|⁴))."""
+    lat = CompactLattice(nmax)
+    n4 = np.where(lat.nonzero, lat.n4, 1.0)
+    return 1.0 / (2.0 * (lat.shell_matrix @ (0.5 / (g * n4)).ravel()))
+
+
+def test_linear_model_exact_per_class_and_shell():
+    """Linear model: ⟨|ξ_n|²⟩ = 1/(2g|n|⁴) exactly. z per class and per shell from R = 16 chains
+    (t with 15 dof, E z² = 15/13); χ²/K must stay below 2.2 and every |z| below 4.5."""
     g = 1.0
     res = sample(g, 3, chains=16, trajectories=200, burn_in=40, seed=5, linear=True)
-    z = _z(res.n2class, g * res.n2class.labels.astype(float) ** 2)
-    print("linear model: chi2/K =", np.mean(z**2), "max |z| =", np.abs(z).max())
-    assert np.all(np.abs(z) < 4.5), z
-    assert np.mean(z**2) < 2.2
+    for st, exact in ((res.n2class, g * res.n2class.labels.astype(float) ** 2),
+                      (res.shell, _linear_shell_gamma(g, 3))):
+        z = _z(st, exact)
+        print("linear model: chi2/K =", np.mean(z**2), "max |z| =", np.abs(z).max())
+        assert np.all(np.abs(z) < 4.5), z
+        assert np.mean(z**2) < 2.2
     assert 0.6 < res.acceptance < 0.95
 
 
@@ -80,7 +89,7 @@ def test_tiny_lattice_against_importance_sampling(rng):
         d = res.n2class.variance[i] - est[c]
         sd = math.hypot(res.n2class.variance_err[i], err[c])
         print(f"|n|²={c}: HMC {res.n2class.variance[i]:.5f} ± {res.n2class.variance_err[i]:.5f}, "
-              f"quadrature {est[c]:.5f} ± {err[c]:.5f}")
+              f"importance sampling {est[c]:.5f} ± {err[c]:.5f}")
         assert abs(d) < 4.0 * sd, (c, d, sd)
     # the nonlinear term matters here: the linear answer 1/(2g|n|⁴) is far away
     assert res.n2class.variance[0] < 0.5 * 1.0 / (2 * g)
@@ -128,9 +137,7 @@ def test_unadjusted_chain_is_biased_adjusted_is_not(rng):
     (q variance ×~1/(1 − ε²/4)), while the Metropolis-adjusted chain stays exact."""
     g, nmax, eps, L = 1.0, 2, 1.2, 3
     res = sample(g, nmax, chains=8, trajectories=300, burn_in=20, seed=4, eps=eps, nleap=L, linear=True)
-    lat = CompactLattice(nmax)
-    n4 = np.where(lat.nonzero, lat.n4, 1.0)
-    exact = 1.0 / (2.0 * (lat.shell_matrix @ (0.5 / (g * n4)).ravel()))  # the shell's harmonic mean
+    exact = _linear_shell_gamma(g, nmax)
     rel = res.shell.gamma_static / exact - 1
     print("adjusted: rel. deviation", rel, "z", _z(res.shell, exact))
     assert np.all(np.abs(_z(res.shell, exact)) < 4.5)
