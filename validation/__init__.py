@@ -7,6 +7,8 @@ Layers (nothing imports from a layer above it):
 * `validation.bridge` (the theories on the simulated lattice), `validation.api` (`build_spec`,
   `simulate`, their spec and result types), `validation.io` (result files),
   `validation.richardson` (the time-step extrapolation);
+* `validation.sampling` (`sample`: the exact HMC sampler of exp(-2E), its result and states file;
+  also ``python -m validation sample``);
 * `validation.verdict`, `validation.report` (plan, cache, analysis, figures, tables, text);
 * `validation.cli`: ``python -m validation simulate|verdict|report ...`` (``--help`` on each).
 
@@ -18,6 +20,8 @@ from .api import (BATCH_POINTS, ModeStatistics, SimulationResult, SimulationSpec
                   coarse_dt, simulate)
 from .engine.integrators import BlowUpError
 from .io import HDF5_SUFFIXES
+from .sampling import SampleResult, StaticStatistics, load_states, sample
 
 __all__ = ["simulate", "SimulationSpec", "SimulationResult", "Statistics", "ModeStatistics", "build_spec",
            "coarse_dt", "BlowUpError", "HDF5_SUFFIXES", "BATCH_POINTS"]
+__all__ += ["sample", "SampleResult", "StaticStatistics", "load_states"]

@@ -21,12 +21,12 @@ import hashlib
 import json
 import os
 import sys
-from concurrent.futures import Executor, Future, wait
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, wait
 
 import numpy as np
 from tqdm import tqdm
 
-__all__ = ["InlineExecutor", "run_tasks", "progress_bar"]
+__all__ = ["InlineExecutor", "make_executor", "run_tasks", "progress_bar"]
 
 
 class InlineExecutor(Executor):
@@ -135,3 +135,19 @@ def run_tasks(spec, init, advance, ntasks: int, total: int, segment: int, *,
         if states[i]["step"] < total:
             submit(i)
     return states
+
+
+def make_executor(workers: int, scheduler: str | None = None):
+    """(executor, closer): a dask.distributed client's executor for `scheduler`, else a process
+    pool for workers > 1, else in-process."""
+    if scheduler:
+        try:
+            from dask.distributed import Client  # noqa: PLC0415 -- optional extra [distributed]
+        except ImportError:
+            raise ValueError("--scheduler needs dask.distributed: pip install 'sce[distributed]'") from None
+        client = Client(scheduler)
+        return client.get_executor(), client.close
+    if workers > 1:
+        ex = ProcessPoolExecutor(workers)
+        return ex, lambda: ex.shutdown(cancel_futures=True)
+    return InlineExecutor(), lambda: None

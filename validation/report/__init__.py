@@ -37,7 +37,7 @@ from sce.analysis import regime
 from sce.cli_util import ArgumentParser
 
 from ..bridge import cached_theories
-from ..engine.runner import InlineExecutor
+from ..engine.runner import InlineExecutor, make_executor
 
 from . import cache as RR
 from .analysis import QI_MAX_GDT, GResult, analyse
@@ -62,7 +62,7 @@ def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, se
     runs = plan(gs, nmax, quick=quick, seed=seed, statics=statics, tiny=tiny)
     closer = lambda: None  # noqa: E731
     if executor is None:
-        executor, closer = RR.make_executor(workers, scheduler)
+        executor, closer = make_executor(workers, scheduler)
     try:
         parallel = not isinstance(executor, InlineExecutor)  # threads only help with real workers
         got = RR.execute(runs, cache, executor, parallel=parallel, progress=progress)

@@ -25,7 +25,7 @@ import os
 import shutil
 import threading
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -35,7 +35,7 @@ import sce
 
 from ..api import build_spec, simulate
 from ..engine import sampler
-from ..engine.runner import InlineExecutor, progress_bar
+from ..engine.runner import progress_bar
 
 #: bump when the report's cached result format or a run's meaning changes
 CACHE_VERSION = 1
@@ -188,21 +188,6 @@ def _drive_hmc(run, key, cache_dir, executor, board, segment=sampler.SEGMENT, st
     shutil.rmtree(os.path.join(cache_dir, key + ".ckpt"), ignore_errors=True)
     board.finish(key)
     return dict(wall_seconds=out["wall_seconds"], elapsed_seconds=out["elapsed_seconds"])
-
-
-def make_executor(workers: int, scheduler: str | None):
-    """(executor, closer). scheduler: a dask.distributed address; else a process pool."""
-    if scheduler:
-        try:
-            from dask.distributed import Client  # noqa: PLC0415 -- optional extra [distributed]
-        except ImportError:
-            raise RuntimeError("--scheduler needs dask.distributed: pip install 'sce[distributed]'") from None
-        client = Client(scheduler)
-        return client.get_executor(), client.close
-    if workers > 1:
-        ex = ProcessPoolExecutor(workers)
-        return ex, lambda: ex.shutdown(cancel_futures=True)
-    return InlineExecutor(), lambda: None
 
 
 def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True):
