@@ -17,11 +17,13 @@ Default rules (`build_spec`):
 * dt: the integrator's rule (euler: the paper's, largest power of 2 below tau_min of eq: tau min;
   etd: largest power of 2 <= C(gamma) / Gamma_nl, Gamma_nl = max_n (Gamma_SCE,n - g|n|^4), C = 0.1
   for gamma = g nmax >= 10, smaller below, see validation.engine.integrators and
-  docs/numerics.md, "Time-step bias").
+  docs/numerics.md, "Time-step bias"; etd linear, exact for any dt: largest power of 2
+  <= 0.1 / max(g nmax^4, 1 + g), which resolves every shell's decay for the correlator).
 * steps or time: the measured duration after burn-in (not both). Default: the paper's rule,
   T = 4 x the smallest power of 2 above tau_max = 1/(1+g).
 * burn-in: burn_in = 2 tau_max (time) discarded before measuring, starting from a Gaussian field
-  with variance 1/(2 Gamma_SCE,n) (nonlinear) or 1/(2 g|n|^4) (linear, the exact stationary state).
+  with variance 1/(2 Gamma_SCE,n) (nonlinear) or 1/(2 g|n|^4) (linear, the exact stationary state:
+  burn_in = 0 with etd, whose linear step keeps it exactly).
 * operator ('etd' only): 'sce' (default, nonlinear) or 'bare'; the linear operator of the
   exponential step.
 * batch: realizations stepped as one array (a chunk); default ~8 x 81^2 / M^2 (M the padded grid),
@@ -46,12 +48,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time as _time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 import sce
+from sce.checks import check_g, check_nmax, check_scale
 from sce.cli_util import json_value
 
 from .engine.ensemble import run_ensemble
@@ -187,26 +191,105 @@ def coarse_dt(g, nmax) -> float:
     return pow2_below(C_ETD / build_spec(g, nmax).gamma_explicit, strict=False)
 
 
+#: the largest step count a run accepts: the step counters are int64
+MAX_STEPS = 2**62
+#: memory-estimate coefficients, bytes per grid point: the step's scratch arrays per realization,
+#: the model's fixed arrays, the lattice SCE solve per point of its (4 nmax + 1)^2 padded grid
+#: (measured peaks with tracemalloc are 150-160, <= 64 and 100-120; rounded up)
+_BYTES_STEP, _BYTES_MODEL, _BYTES_SCE = 256, 64, 256
+
+
+def _integer(name, x, lo=1) -> int:
+    """x as an int; ValueError unless it is a finite integer >= lo (an integer-valued float counts)."""
+    try:
+        ok = not isinstance(x, (bool, str)) and math.isfinite(float(x)) and float(x) == int(x) >= lo
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        _bad(f"{name} must be an integer >= {lo}, got {x!r}")
+    return int(x)
+
+
+def _positive(name, x, zero_ok=False) -> float:
+    """x as a float; ValueError unless it is a finite real number > 0 (>= 0 if zero_ok)."""
+    try:
+        v = float(x) if not isinstance(x, (bool, str)) else math.nan
+    except (TypeError, ValueError, OverflowError):
+        v = math.nan
+    if not (math.isfinite(v) and (v >= 0 if zero_ok else v > 0)):
+        _bad(f"{name} must be a finite number {'>=' if zero_ok else '>'} 0, got {x!r}")
+    return v
+
+
+def _count(name, t, dt) -> int:
+    """Steps covering time t at step dt; ValueError past MAX_STEPS."""
+    n = t / dt
+    if not n <= MAX_STEPS:
+        _bad(f"{name} = {t:.4g} at dt = {dt:.4g} is {n:.3g} steps, more than the {MAX_STEPS:.3g} a run can count")
+    return int(math.ceil(n - 1e-9))
+
+
+def memory_estimate(nmax: int, dealias: str, batch: int, realizations: int, workers: int,
+                    levels: int, p: int, linear: bool) -> int:
+    """Bytes a run needs, from its array sizes: every chunk's state (field, variances, the multiple-tau
+    correlator's 3p values per level and mode) held by the driver, plus in each busy process a chunk's
+    state twice (in and out), the step's scratch arrays on the M x M grid per realization of the
+    batch and the model's fixed arrays, the class and shell averaging matrices, and (nonlinear) the
+    lattice SCE solve."""
+    M = grid_size(nmax, dealias)
+    nm = (2 * nmax + 1) * (nmax + 1)
+    state = nm * (16 + 8 + 64 * 16 + 8 * 3 * p * levels)  # xi, var_sum, a noise block, correlator
+    procs = min(workers, -(-realizations // batch))
+    averaging = 8 * nm * (2 * nmax**2 + 1 + nmax)  # classes: at most 2 nmax^2 + 1 values of |n|^2
+    sce_solve = 0 if linear else _BYTES_SCE * (4 * nmax + 1) ** 2
+    return int(realizations * state + procs * (2 * batch * state + _BYTES_STEP * batch * M * M
+                                               + _BYTES_MODEL * M * M + averaging) + averaging + sce_solve)
+
+
+def available_memory() -> int:
+    """Bytes of memory available: MemAvailable of /proc/meminfo, else physical pages x page size."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def _check_memory(nmax, dealias, batch, R, workers, levels, p, linear):
+    need, have = memory_estimate(nmax, dealias, batch, R, workers, levels, p, linear), available_memory()
+    if need > have:
+        M = grid_size(nmax, dealias)
+        _bad(f"the run needs about {need / 2**30:.3g} GiB of memory (grid {M}x{M}, batch {batch}, "
+             f"{R} realizations, {levels} correlator levels) but {have / 2**30:.3g} GiB is available: "
+             "lower nmax, realizations or batch")
+
+
 def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
                integrator="etd", dealias="exact", linear=False, operator=None,
                fft_workers=1, batch=None, burn_in=None, sample_every=1, max_lag=None,
                p=16, workers=1) -> SimulationSpec:
-    """Validate the arguments of `simulate` and resolve the default rules (module docstring)."""
-    if not isinstance(g, (int, float, np.floating, np.integer)) or not math.isfinite(g) or g < 0:
-        _bad(f"g must be a finite number >= 0, got {g!r}")
-    if int(nmax) != nmax or nmax < 1:
-        _bad(f"nmax must be an integer >= 1, got {nmax!r}")
-    nmax = int(nmax)
+    """Validate the arguments of `simulate` and resolve the default rules (module docstring).
+
+    A run whose `memory_estimate` exceeds `available_memory` is refused before anything is
+    computed (ValueError with the estimate), as is every argument outside its rule."""
+    g = check_g(g)
+    nmax = check_nmax(nmax, lattice=True)
+    check_scale(g, nmax)
     if integrator not in INTEGRATORS:
         _bad(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
     if dealias not in DEALIAS:
         _bad(f"dealias must be one of {list(DEALIAS)}, got {dealias!r}")
-    if int(realizations) != realizations or realizations < 1:
-        _bad(f"realizations must be an integer >= 1, got {realizations!r}")
-    if int(seed) != seed or seed < 0:
-        _bad(f"seed must be an integer >= 0, got {seed!r}")
-    if int(workers) != workers or workers < 1:
-        _bad(f"workers must be an integer >= 1, got {workers!r}")
+    R = _integer("realizations", realizations)
+    seed = _integer("seed", seed, 0)
+    workers = _integer("workers", workers)
+    fft_workers = _integer("fft_workers", fft_workers)
+    sample_every = _integer("sample_every", sample_every)
+    p = _integer("p", p, 2)
+    if p % 2:
+        _bad(f"p must be even, got {p}")
     if linear and g == 0:
         _bad("the linear model needs g > 0 (g = 0 has no stationary state)")
     if operator is None:
@@ -217,43 +300,45 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
         _bad("operator applies to etd only")
     if steps is not None and time is not None:
         _bad("give steps or time, not both")
-    if int(sample_every) != sample_every or sample_every < 1:
-        _bad(f"sample_every must be an integer >= 1, got {sample_every!r}")
-    g = float(g)
-    gamma_max, gamma_nl = _rates(g, nmax, linear)
-    if dt is None:
-        dt = INTEGRATORS[integrator].default_dt(g, nmax, gamma_max, gamma_nl, operator)
-    if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
-        _bad(f"dt must be a finite number > 0, got {dt!r}")
-    dt = float(dt)
-    if steps is None:
-        T = paper_duration(g) if time is None else float(time)
-        if not (math.isfinite(T) and T > 0):
-            _bad(f"time must be > 0, got {time!r}")
-        steps = int(math.ceil(T / dt - 1e-9))
-    if int(steps) != steps or steps < 1:
-        _bad(f"steps must be an integer >= 1, got {steps!r}")
-    steps = int(steps)
-    bt = 2.0 * tau_max(g) if burn_in is None else float(burn_in)
-    if not (math.isfinite(bt) and bt >= 0):
-        _bad(f"burn_in must be >= 0, got {burn_in!r}")
-    burn_steps = int(math.ceil(bt / dt - 1e-9))
-    R = int(realizations)
     if batch is None:  # ~8 x 81^2 grid points per batch: larger working sets fall out of cache
         batch = max(1, min(R, 8, BATCH_POINTS // grid_size(nmax, dealias) ** 2))
         if workers > 1:  # enough chunks to keep every worker busy (results do not change)
-            batch = max(1, min(batch, -(-R // int(workers))))
-    if int(batch) != batch or batch < 1:
-        _bad(f"batch must be an integer >= 1, got {batch!r}")
+            batch = max(1, min(batch, -(-R // workers)))
+    batch = _integer("batch", batch)
+    _check_memory(nmax, dealias, batch, R, workers, 1, p, linear)  # before the lattice SCE solve
+    gamma_max, gamma_nl = _rates(g, nmax, linear)
+    if dt is None:
+        dt = INTEGRATORS[integrator].default_dt(g, nmax, gamma_max, gamma_nl, operator)
+    dt = _positive("dt", dt)
+    if steps is None:
+        T = paper_duration(g) if time is None else _positive("time", time)
+        steps = _count("time", T, dt)
+    steps = _integer("steps", steps)
+    if steps > MAX_STEPS:
+        _bad(f"steps must be at most {MAX_STEPS}, got {steps}")
+    if burn_in is None:  # linear etd: the initial field is already the exact stationary state
+        bt = 0.0 if (linear and integrator == "etd") else 2.0 * tau_max(g)
+    else:
+        bt = _positive("burn_in", burn_in, zero_ok=True)
+    burn_steps = _count("burn_in", bt, dt)
+    if burn_steps + steps > MAX_STEPS:
+        _bad(f"burn-in plus measured steps must be at most {MAX_STEPS}, got {burn_steps + steps}")
     nsamples = steps // sample_every
     if nsamples < 3:  # the correlator's fits need lags 0, 1, 2 samples
         _bad(f"a run needs at least 3 samples after burn-in (steps // sample_every), got {nsamples}")
-    ml = min(nsamples // 2, int(math.ceil(4.0 * tau_max(g) / (dt * sample_every)))) if max_lag is None \
-        else int(math.ceil(max_lag / (dt * sample_every)))
+    if max_lag is None:
+        ml = min(nsamples // 2, int(math.ceil(4.0 * tau_max(g) / (dt * sample_every))))
+    else:
+        ml = _positive("max_lag", max_lag) / (dt * sample_every)
+        if not ml <= MAX_STEPS:
+            _bad(f"max_lag must be at most {MAX_STEPS} samples, got {ml:.3g}")
+        ml = int(math.ceil(ml))
+    levels = levels_for(max(ml, 3), p)
+    _check_memory(nmax, dealias, batch, R, workers, levels, p, linear)
     return SimulationSpec(g=g, nmax=nmax, dt=dt, steps=steps, burn_in_steps=burn_steps, realizations=R,
-                          seed=int(seed), integrator=integrator, dealias=dealias, linear=bool(linear),
-                          operator=operator, fft_workers=int(fft_workers), batch=int(batch),
-                          sample_every=int(sample_every), levels=int(levels_for(max(ml, 3), p)), p=int(p),
+                          seed=seed, integrator=integrator, dealias=dealias, linear=bool(linear),
+                          operator=operator, fft_workers=fft_workers, batch=batch,
+                          sample_every=sample_every, levels=int(levels), p=p,
                           gamma_max=gamma_max, gamma_nl=gamma_nl)
 
 

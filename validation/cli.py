@@ -35,7 +35,9 @@ def add_simulate_arguments(p: argparse.ArgumentParser):
     d.add_argument("--time", type=float, default=None, help="measured duration after burn-in (bar time units; default: the paper's rule, 4x the smallest power of 2 above 1/(1+g))")
     d.add_argument("--steps", type=int, default=None, help="measured steps after burn-in")
     p.add_argument("--dt", type=float, default=None,
-                   help="time step (default: etd, the largest power of 2 <= 0.1/max(Γ_SCE - g|n|^4); euler, the paper's rule)")
+                   help="time step (default: etd, the largest power of 2 <= C/max(Γ_SCE - g|n|^4), C = 0.1 clip((g n_max/10)^(1/3), 1/4, 1), "
+                        "0.01 with --operator bare; etd --linear, exact for any dt: the largest power of 2 <= 0.1/max(g n_max^4, 1+g); "
+                        "euler, the paper's: the largest power of 2 below 4/(n_max^3 (1 + 4 g n_max)))")
     p.add_argument("--realizations", type=int, default=8, help="independent realizations R (batched; errors from their spread)")
     p.add_argument("--workers", type=int, default=1, help="processes (results do not depend on it)")
     p.add_argument("--seed", type=int, default=0, help="root seed: realization i uses SeedSequence(seed).spawn(R)[i]")
@@ -48,7 +50,7 @@ def add_simulate_arguments(p: argparse.ArgumentParser):
     p.add_argument("--linear", action="store_true", help="switch the nonlinear term off (exact OU check)")
     p.add_argument("--richardson", action="store_true",
                    help="also run dt/2 and extrapolate the statics: 2 X(dt/2) - X(dt)")
-    p.add_argument("--burn-in", type=float, default=None, help="burn-in time (default 2/(1+g))")
+    p.add_argument("--burn-in", type=float, default=None, help="burn-in time (default 2/(1+g); 0 for etd --linear, which starts in its exact stationary state)")
     p.add_argument("--out", default=None, help="write FILE.npz, or FILE.h5 with h5py (parameters, seed, version, statistics, C(t)); "
                         "checkpoints FILE.ckpt/ while running")
     p.add_argument("--json", action="store_true", help="print a JSON summary (shells and |n|^2 classes)")

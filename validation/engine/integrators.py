@@ -32,8 +32,9 @@ Lambda_n integrated exactly, including the exact Ornstein-Uhlenbeck noise increm
     gamma falls, so the bias per unit dt Gamma_nl does too; halving the default dt moves
     Gamma_stat by less than its statistical error (benchmarks/dt_bias.py measures it). Below
     gamma = 0.16 (the 1/4 floor) the rule is not measured; long runs at small gamma resolve more:
-    extrapolate (validation.richardson). For --linear runs the scheme is exact for any dt (rule:
-    C_ETD_BARE / (4 g nmax^4)).
+    extrapolate (validation.richardson). For --linear runs the step is exact for any dt, so the
+    rule only resolves decays for the correlator: the largest power of 2 <= C_LINEAR /
+    max(g nmax^4, 1 + g), C_LINEAR = 0.1 (Gamma dt <= 0.1 at shell nmax, and dt <= tau_max / 10).
     Dynamics need more: a mode's C(t) is resolved only if Gamma_n dt << 1, so Gamma_dynamic
     of the fastest shells is nan (fewer than 3 lags in the fit window) unless dt is reduced.
 """
@@ -50,6 +51,7 @@ C_ETD = 0.1       # operator='sce' (default), gamma = g nmax >= GAMMA_REF
 GAMMA_REF = 10.0  # below it C falls like gamma^(1/3) ...
 C_FLOOR = 0.25    # ... down to C_ETD / 4 (gamma <= 0.16; g = 0.01 at nmax = 20 is gamma = 0.2)
 C_ETD_BARE = 0.01  # operator='bare': its O(dt) bias is much larger (docs/numerics.md, "Time-step bias")
+C_LINEAR = 0.1    # --linear (exact step): the largest Gamma dt of a shell
 
 
 class BlowUpError(RuntimeError):
@@ -149,10 +151,11 @@ class ETD:
 
     @staticmethod
     def default_dt(g, nmax, gamma_max, gamma_nl, operator="sce"):
-        """Largest power of 2 <= C / Gamma_nl (gamma_max where nothing is explicit: --linear,
-        where the step is exact anyway)."""
-        rate = max(gamma_nl, 1e-300) if gamma_nl > 0 else gamma_max
-        return pow2_below(ETD.dt_constant(g, nmax, operator) / rate, strict=False)
+        """Largest power of 2 <= C / Gamma_nl; for --linear (gamma_nl = 0: nothing explicit, the
+        step is exact) the largest power of 2 <= C_LINEAR / max(g nmax^4, 1/tau_max)."""
+        if gamma_nl == 0:
+            return pow2_below(C_LINEAR / max(g * nmax**4, 1.0 / tau_max(g)), strict=False)
+        return pow2_below(ETD.dt_constant(g, nmax, operator) / gamma_nl, strict=False)
 
     @staticmethod
     def explicit_rate(gamma_max, gamma_nl):
