@@ -30,12 +30,12 @@ def test_resume_equals_uninterrupted(tmp_path):
     ref = simulate(**ARGS)
     ck = str(tmp_path / "ck")
     seg = 2 * NOISE_BLOCK
-    assert simulate(**ARGS, checkpoint=ck, _segment=seg, _stop_after_segments=5) is None
-    assert simulate(**ARGS, checkpoint=ck, _segment=seg, _stop_after_segments=3) is None
-    res = simulate(**ARGS, checkpoint=ck, _segment=seg)
+    assert simulate(**ARGS, checkpoint=ck, segment=seg, stop_after_segments=5) is None
+    assert simulate(**ARGS, checkpoint=ck, segment=seg, stop_after_segments=3) is None
+    res = simulate(**ARGS, checkpoint=ck, segment=seg)
     _same(ref, res)
     with pytest.raises(ValueError, match="different parameters"):
-        simulate(**dict(ARGS, g=0.31), checkpoint=ck, _segment=seg)
+        simulate(**dict(ARGS, g=0.31), checkpoint=ck, segment=seg)
 
 
 def test_realizations_do_not_depend_on_batching():

@@ -383,7 +383,7 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
              integrator="etd", dealias="exact", linear=False, operator=None, executor=None,
              workers=1, fft_workers=1, checkpoint=None, batch=None, burn_in=None,
              sample_every=1, fit_window=(0.0, 2.0), max_lag=None, progress=False,
-             richardson=False, _segment=None, _stop_after_segments=None) -> SimulationResult | None:
+             richardson=False, segment=None, stop_after_segments=None) -> SimulationResult | None:
     """Run an ensemble of eq:langevin equ nondim and measure statics and dynamics (module doc).
 
     richardson=True: run at dt and dt/2 (same seed, same burn-in and measured time) and return
@@ -392,18 +392,31 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
     sqrt(4 e(dt/2)^2 + e(dt)^2) (conservative: the two runs share the seed, so their errors are
     positively correlated). Dynamics are those of the dt/2 run. The coarse run's statics are in
     ``extra['coarse']`` ({"shell": Statistics, "class": Statistics, "dt": dt}). Costs 1.5 x the
-    dt/2 run. _segment, _stop_after_segments: testing aids (validation.engine.runner).
+    dt/2 run.
+
+    segment: steps per segment, the interval between checkpoints (a multiple of 64; default about
+    1.5e8 grid points x steps). stop_after_segments (for tests of resume): stop, as if interrupted,
+    after that many segments, leaving the checkpoints behind, and return None.
     """
-    if len(fit_window) != 2 or not (0 <= fit_window[0] < fit_window[1]):
-        raise ValueError(f"fit_window must be (lo, hi) with 0 <= lo < hi, got {fit_window!r}")
+    try:
+        lo, hi = (float(x) for x in fit_window)
+    except (TypeError, ValueError):
+        lo = hi = math.nan
+    if not (0 <= lo < hi < math.inf):
+        _bad(f"fit_window must be (lo, hi) with 0 <= lo < hi finite, got {fit_window!r}")
+    fit_window = (lo, hi)
+    if segment is not None:
+        segment = _integer("segment", segment)
+    if stop_after_segments is not None:
+        stop_after_segments = _integer("stop_after_segments", stop_after_segments)
     kw = dict(dt=dt, steps=steps, time=time, realizations=realizations, seed=seed,
               integrator=integrator, dealias=dealias, linear=linear, operator=operator,
               fft_workers=fft_workers, batch=batch, burn_in=burn_in, sample_every=sample_every,
               max_lag=max_lag, workers=workers)
-    run = dict(executor=executor, workers=workers, progress=progress, segment=_segment)
+    run = dict(executor=executor, workers=workers, progress=progress, segment=segment)
     if not richardson:
         return _run(build_spec(g, nmax, **kw), fit_window, checkpoint=checkpoint,
-                    stop_after_segments=_stop_after_segments, **run)
+                    stop_after_segments=stop_after_segments, **run)
     base = build_spec(g, nmax, **kw)
     # both levels measure the same time after the same burn-in time as the coarse one
     kw.update(dt=base.dt, steps=None, time=base.steps * base.dt, burn_in=base.burn_in_steps * base.dt)

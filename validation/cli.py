@@ -13,7 +13,6 @@ status 2 (a diverged integration: exit status 1).
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 
 from sce.cli_util import ArgumentParser, dumps
@@ -21,6 +20,7 @@ from sce.cli_util import ArgumentParser, dumps
 from . import report, verdict
 from .api import simulate
 from .engine.integrators import BlowUpError
+from .engine.runner import remove_checkpoint
 from .io import HDF5_SUFFIXES, require_h5py
 
 SIMULATE_DESCRIPTION = __doc__.split("\n\n")[1].split(": ", 1)[1] + " Bad input: one line on stderr, exit status 2."
@@ -77,7 +77,7 @@ def run_simulate(a) -> int:
         return 1
     if a.out:
         res.save(a.out)
-        shutil.rmtree(ckpt, ignore_errors=True)
+        remove_checkpoint(ckpt)
     s = res.summary()
     if a.json:
         sys.stdout.write(dumps(s) + "\n")

@@ -8,10 +8,13 @@ in HDF5 the root attribute of that name).
 from __future__ import annotations
 
 import dataclasses
+import io
 
 import numpy as np
 
 from sce.cli_util import dumps
+
+from .engine.runner import write_atomic
 
 __all__ = ["HDF5_SUFFIXES", "require_h5py", "flat_record", "save"]
 
@@ -48,13 +51,17 @@ def flat_record(res) -> dict:
 
 def save(res, path: str):
     """Write `flat_record(res)` to path: .h5/.hdf5 (one dataset per name, the summary as the root
-    attribute 'summary_json'; needs h5py), else .npz."""
+    attribute 'summary_json'; needs h5py), else .npz. Atomically: a process killed while saving
+    leaves the previous file or none, never a partial one (`validation.engine.runner.write_atomic`)."""
     arrays = flat_record(res)
     if str(path).endswith(HDF5_SUFFIXES):
         h5py = require_h5py()
-        with h5py.File(path, "w") as f:
+        buf = io.BytesIO()
+        with h5py.File(buf, "w") as f:
             f.attrs["summary_json"] = arrays.pop("summary_json").item()
             for k, v in arrays.items():
                 f.create_dataset(k, data=v.item() if v.dtype.kind == "U" else v)
     else:
-        np.savez(path, **arrays)
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+    write_atomic(str(path), buf.getvalue())

@@ -1,4 +1,5 @@
-"""The one runner of independent tasks in segments: executors, checkpoints, progress.
+"""The one runner of independent tasks in segments: executors, checkpoints, progress; and the
+file primitives every cache of the package uses (atomic writes, checksummed files, a directory lock).
 
 A run is `ntasks` independent tasks (the Langevin ensemble's chunks of realizations, the HMC
 sampler's chains), each advanced from 0 to `total` steps (time steps, trajectories) by pure
@@ -9,24 +10,42 @@ functions submitted to any ``concurrent.futures.Executor``:
 Every task's next segment is submitted as soon as its previous one is collected, and segments
 are collected in submission order, so the checkpoints written and the states returned do not
 depend on the executor or on the number of workers. With a checkpoint directory each task's
-state is written atomically after each of its segments (``task0000.npz``, ... with the spec's
-hash); a rerun with the same spec resumes from them and ends with the numbers of an
-uninterrupted run, provided advance(n1) then advance(n2) equals advance(n1 + n2) for segment
-boundaries that are multiples of `segment`.
+state is written after each of its segments (``task0000.ckpt``, ... with the spec's hash); a rerun
+with the same spec resumes from them and ends with the numbers of an uninterrupted run, provided
+advance(n1) then advance(n2) equals advance(n1 + n2) for segment boundaries that are multiples of
+`segment`.
+
+Checkpoints survive being killed at any moment: each is written by `write_checked` (a header with
+the payload's size and sha256, written atomically by `write_atomic`: a temporary file, fsync,
+``os.replace``), so a reader sees a previous complete file or the new one. A file that fails its
+check anyway (truncated or corrupted on disk) is reported in one line on stderr and its task is
+recomputed from the start, never used. A run holds `directory_lock` on its checkpoint directory:
+a second run on the same directory at the same time is refused (ValueError), so two processes
+never write the same files.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import fcntl
 import hashlib
+import io
 import json
 import os
+import shutil
 import sys
+import tempfile
 from concurrent.futures import Executor, Future, wait
 
 import numpy as np
 from tqdm import tqdm
 
-__all__ = ["InlineExecutor", "run_tasks", "progress_bar"]
+__all__ = ["InlineExecutor", "run_tasks", "progress_bar", "CorruptFileError", "write_atomic", "write_checked",
+           "read_checked", "save_arrays", "load_arrays", "directory_lock", "remove_checkpoint"]
+
+_MAGIC = b"sce-checked-1"
+_LOCK_NAME = "lock"
+_TMP_SUFFIX = ".tmp"
 
 
 class InlineExecutor(Executor):
@@ -59,6 +78,105 @@ def spec_hash(spec) -> str:
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
+class CorruptFileError(ValueError):
+    """A checked file (`write_checked`) whose header, size or sha256 does not match its payload."""
+
+
+def write_atomic(path: str, data: bytes):
+    """Write data to path so that a reader, or a rerun after a kill at any moment, sees either
+    the previous file or the complete new one: a unique temporary file in the same directory,
+    fsync, ``os.replace``, fsync of the directory."""
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=d, prefix=os.path.basename(path) + ".", suffix=_TMP_SUFFIX)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    dfd = os.open(d, os.O_RDONLY)
+    try:
+        os.fsync(dfd)
+    finally:
+        os.close(dfd)
+
+
+def write_checked(path: str, payload: bytes):
+    """`write_atomic` of one header line (magic, payload size, sha256 of the payload) + payload."""
+    head = b"%s %d %s\n" % (_MAGIC, len(payload), hashlib.sha256(payload).hexdigest().encode())
+    write_atomic(path, head + payload)
+
+
+def read_checked(path: str) -> bytes:
+    """The payload of a `write_checked` file; CorruptFileError if its header, size or sha256 is wrong."""
+    with open(path, "rb") as f:
+        data = f.read()
+    head, sep, payload = data.partition(b"\n")
+    parts = head.split(b" ")
+    if not sep or len(parts) != 3 or parts[0] != _MAGIC or not parts[1].isdigit():
+        raise CorruptFileError(f"{path}: not a checked file (bad header)")
+    if len(payload) != int(parts[1]):
+        raise CorruptFileError(f"{path}: {len(payload)} bytes where its header says {int(parts[1])} (truncated)")
+    if hashlib.sha256(payload).hexdigest().encode() != parts[2]:
+        raise CorruptFileError(f"{path}: sha256 of the contents does not match its header (corrupted)")
+    return payload
+
+
+def save_arrays(path: str, arrays: dict):
+    """{name: array} as an npz payload in a `write_checked` file."""
+    buf = io.BytesIO()
+    np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()})
+    write_checked(path, buf.getvalue())
+
+
+def load_arrays(path: str) -> dict:
+    """The {name: array} of a `save_arrays` file; CorruptFileError if it fails its check."""
+    with np.load(io.BytesIO(read_checked(path)), allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+@contextlib.contextmanager
+def directory_lock(directory: str):
+    """Create directory and hold an exclusive lock (``fcntl.flock`` of ``DIR/lock``) for the block;
+    ValueError if another process holds it. Leftover temporary files of a killed writer are removed
+    once the lock is held (nobody else writes there then)."""
+    os.makedirs(directory, exist_ok=True)
+    path = os.path.join(directory, _LOCK_NAME)
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise ValueError(f"checkpoint directory {directory} is in use by another run") from None
+        try:
+            if os.stat(path).st_ino == os.fstat(fd).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)  # the directory was removed meanwhile (`remove_checkpoint`): lock it anew
+        os.makedirs(directory, exist_ok=True)
+    try:
+        for name in os.listdir(directory):
+            if name.endswith(_TMP_SUFFIX):
+                os.unlink(os.path.join(directory, name))
+        yield
+    finally:
+        os.close(fd)
+
+
+def remove_checkpoint(directory: str):
+    """Remove a finished run's checkpoint directory, unless another run holds its lock."""
+    if not os.path.isdir(directory):
+        return
+    with contextlib.suppress(ValueError), directory_lock(directory):
+        shutil.rmtree(directory)
+
+
 def _save_state(path: str, spec, state: dict):
     """Arrays (and dicts of arrays, e.g. a correlator's buffers) as npz entries, the rest as JSON."""
     arrays, meta = {}, dict(spec_hash=spec_hash(spec))
@@ -69,25 +187,26 @@ def _save_state(path: str, spec, state: dict):
             arrays.update({f"{k}.{kk}": np.asarray(x) for kk, x in v.items()})
         else:
             meta[k] = v
-    tmp = path + ".tmp.npz"
-    np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
-    os.replace(tmp, path)
+    save_arrays(path, dict(arrays, meta=np.array(json.dumps(meta))))
 
 
-def _load_state(path: str, spec) -> dict:
-    with np.load(path) as z:
-        meta = json.loads(str(z["meta"]))
-        if meta.pop("spec_hash") != spec_hash(spec):
-            raise ValueError(f"checkpoint {path} was written with different parameters; remove it")
-        state = dict(meta)
-        for k in z.files:
-            if k == "meta":
-                continue
-            if "." in k:
-                outer, inner = k.split(".", 1)
-                state.setdefault(outer, {})[inner] = z[k]
-            else:
-                state[k] = z[k]
+def _load_state(path: str, spec) -> dict | None:
+    """The state of a checkpoint, or None (reported in one line on stderr) if it fails its check."""
+    try:
+        z = load_arrays(path)
+    except CorruptFileError as e:
+        tqdm.write(f"{e}: recomputing its task from the start", file=sys.stderr)
+        return None
+    meta = json.loads(str(z.pop("meta")))
+    if meta.pop("spec_hash") != spec_hash(spec):
+        raise ValueError(f"checkpoint {path} was written with different parameters; remove it")
+    state = dict(meta)
+    for k, v in z.items():
+        if "." in k:
+            outer, inner = k.split(".", 1)
+            state.setdefault(outer, {})[inner] = v
+        else:
+            state[k] = v
     return state
 
 
@@ -97,14 +216,20 @@ def run_tasks(spec, init, advance, ntasks: int, total: int, segment: int, *,
     """Advance every task to `total` steps; returns the final states in task order.
 
     on_progress(states) is called after the initial states and after each collected segment
-    (states: the current state of every task). stop_after_segments (testing aid): stop, as if
-    interrupted, after that many segments in total, leaving the checkpoints behind; returns None.
+    (states: the current state of every task). stop_after_segments (for tests of resume): stop,
+    as if interrupted, after that many segments in total, leaving the checkpoints behind; returns
+    None. checkpoint: a directory, held with `directory_lock` for the run.
     """
-    if checkpoint:
-        os.makedirs(checkpoint, exist_ok=True)
-    paths = [os.path.join(checkpoint, f"task{i:04d}.npz") if checkpoint else None for i in range(ntasks)]
-    states = [_load_state(p, spec) if p and os.path.exists(p) else executor.submit(init, spec, i)
-              for i, p in enumerate(paths)]
+    with directory_lock(checkpoint) if checkpoint else contextlib.nullcontext():
+        return _run_tasks(spec, init, advance, ntasks, total, segment, executor, checkpoint, on_progress,
+                          stop_after_segments)
+
+
+def _run_tasks(spec, init, advance, ntasks, total, segment, executor, checkpoint, on_progress,
+               stop_after_segments):
+    paths = [os.path.join(checkpoint, f"task{i:04d}.ckpt") if checkpoint else None for i in range(ntasks)]
+    states = [_load_state(p, spec) if p and os.path.exists(p) else None for p in paths]
+    states = [executor.submit(init, spec, i) if s is None else s for i, s in enumerate(states)]
     states = [s.result() if isinstance(s, Future) else s for s in states]
     if on_progress:
         on_progress(states)
