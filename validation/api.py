@@ -231,18 +231,18 @@ def _count(name, t, dt) -> int:
 
 def memory_estimate(nmax: int, dealias: str, batch: int, realizations: int, workers: int,
                     levels: int, p: int, linear: bool) -> int:
-    """Bytes a run needs, from its array sizes: every chunk's state (field, variances, the multiple-tau
-    correlator's 3p values per level and mode) held by the driver, plus in each busy process a chunk's
-    state twice (in and out), the step's scratch arrays on the M x M grid per realization of the
-    batch and the model's fixed arrays, the class and shell averaging matrices, and (nonlinear) the
-    lattice SCE solve."""
+    """Bytes a run needs, from its array sizes: every chunk's state (field, variances, a block of
+    noise with its temporaries, the multiple-tau correlator's 5p values per level and mode) held by
+    the driver, plus in each busy process a chunk's state three times (in, its working copy, out),
+    the step's scratch arrays on the M x M grid per realization of the batch and the model's fixed
+    arrays, the class and shell averaging matrices, and (nonlinear) the lattice SCE solve."""
     M = grid_size(nmax, dealias)
     nm = (2 * nmax + 1) * (nmax + 1)
-    state = nm * (16 + 8 + 64 * 16 + 8 * 3 * p * levels)  # xi, var_sum, a noise block, correlator
+    state = nm * (16 + 8 + 3 * 64 * 16 + 8 * 5 * p * levels)  # xi, var_sum, noise, correlator
     procs = min(workers, -(-realizations // batch))
     averaging = 8 * nm * (2 * nmax**2 + 1 + nmax)  # classes: at most 2 nmax^2 + 1 values of |n|^2
     sce_solve = 0 if linear else _BYTES_SCE * (4 * nmax + 1) ** 2
-    return int(realizations * state + procs * (2 * batch * state + _BYTES_STEP * batch * M * M
+    return int(realizations * state + procs * (3 * batch * state + _BYTES_STEP * batch * M * M
                                                + _BYTES_MODEL * M * M + averaging) + averaging + sce_solve)
 
 
