@@ -193,6 +193,8 @@ def coarse_dt(g, nmax) -> float:
 
 #: the largest step count a run accepts: the step counters are int64
 MAX_STEPS = 2**62
+#: the largest rate Γ_n a run accepts (4 g n_max^4 at the corner of the linear model)
+MAX_RATE = 1e150
 #: memory-estimate coefficients, bytes per grid point: the step's scratch arrays per realization,
 #: the model's fixed arrays, the lattice SCE solve per point of its (4 nmax + 1)^2 padded grid
 #: (measured peaks with tracemalloc are 150-160, <= 64 and 100-120; rounded up)
@@ -275,9 +277,14 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
 
     A run whose `memory_estimate` exceeds `available_memory` is refused before anything is
     computed (ValueError with the estimate), as is every argument outside its rule."""
-    g = check_g(g)
-    nmax = check_nmax(nmax, lattice=True)
+    try:
+        g, nmax = check_g(g), check_nmax(nmax, lattice=True)
+    except OverflowError:  # an int beyond the float64 range
+        _bad(f"g and nmax must be finite numbers in the float64 range, got g = {g!r:.40}, nmax = {nmax!r:.40}")
     check_scale(g, nmax)
+    if g > 0 and math.log10(4 * g) + 4 * math.log10(nmax) > math.log10(MAX_RATE):
+        _bad(f"4 g n_max^4 = 4*{g:.3g}*{nmax}^4 is above {MAX_RATE:g}: the variances 1/(2Γ) and their "
+             "squares would not be normal float64 numbers")
     if integrator not in INTEGRATORS:
         _bad(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
     if dealias not in DEALIAS:
@@ -310,6 +317,9 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
     if dt is None:
         dt = INTEGRATORS[integrator].default_dt(g, nmax, gamma_max, gamma_nl, operator)
     dt = _positive("dt", dt)
+    if dt * gamma_max < 2.0**-52:  # e^{-Γ dt} rounds to 1 at every mode: the run would measure nothing
+        _bad(f"dt * max Γ_n = {dt:.3g} * {gamma_max:.3g} < 2^-52: no mode would move in a step in float64 "
+             f"(dt{' or g' if linear else ''} too small)")
     if steps is None:
         T = paper_duration(g) if time is None else _positive("time", time)
         steps = _count("time", T, dt)
@@ -327,7 +337,8 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
     if nsamples < 3:  # the correlator's fits need lags 0, 1, 2 samples
         _bad(f"a run needs at least 3 samples after burn-in (steps // sample_every), got {nsamples}")
     if max_lag is None:
-        ml = min(nsamples // 2, int(math.ceil(4.0 * tau_max(g) / (dt * sample_every))))
+        ml = 4.0 * tau_max(g) / (dt * sample_every)
+        ml = min(nsamples // 2, int(math.ceil(ml))) if ml <= MAX_STEPS else nsamples // 2
     else:
         ml = _positive("max_lag", max_lag) / (dt * sample_every)
         if not ml <= MAX_STEPS:
