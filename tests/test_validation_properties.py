@@ -175,21 +175,23 @@ API_VALUES = {
     "g": ([0.0, 0.5, 2, 5e-324, 1e-300, np.float32(0.25), 1e140], [1e300, 3e150, "0.5x"] + HOSTILE),
     "nmax": ([1, 2, 3, 2.0, np.int64(3)], [0, 1e6, 1e9, 10**18, 2.5, "3"] + HOSTILE),
     "dt": ([None, None, 1e-3, 2.0**-12, 0.5], [0, 5e-324, 1e-300] + HOSTILE),
-    "steps": ([3, 50, 300.0], [2, 0, 2**63, 2.5] + HOSTILE),
+    "steps": ([50, 300.0, 3], [2, 0, 2**63, 2.5] + HOSTILE),
     "time": ([0.02, 0.1], [1e300, 0, 1e-300] + HOSTILE),
     "realizations": ([1, 2, 3], [0, 10**12, 2.5] + HOSTILE),
     "workers": ([1], [0, 2.5] + HOSTILE),
     "batch": ([None, 1, 2, 5], [0, 10**12, 1.5] + HOSTILE),
     "burn_in": ([0, 0.01, None], [1e300, -1e-9] + HOSTILE),
     "seed": ([0, 7, 2**64, np.uint64(3)], [-5, 1.5] + HOSTILE),
-    "sample_every": ([1, 2, 3], [0, 1.5, 10**6] + HOSTILE),
+    "sample_every": ([1, 1, 2], [0, 1.5, 10**6] + HOSTILE),
     "max_lag": ([None, 0.01, 1.0], [0, 1e300, 1e-300] + HOSTILE),
     "fft_workers": ([1], [0] + HOSTILE),
     "p": ([16, 4], [3, 0, 1] + HOSTILE),
     "integrator": (["etd", "euler"], ["rk4", None, 1]),
     "dealias": (["exact", "aliased"], ["none", None]),
-    "linear": ([False, True], []),
-    "operator": ([None, None, "bare", "sce"], ["x", 1]),
+    "linear": ([False, False, True], []),
+    "operator": ([None, None, None, "bare", "sce"], ["x", 1]),
+    "fit_window": ([(0.0, 2.0), (0.5, 1.0), [0, 3]],  # simulate's only
+                   [(1, 0), (0, 0), (-1, 1), (0, math.inf), (math.nan, 1), "ab", (0, 1, 2), None, 5]),
 }
 
 
@@ -199,9 +201,9 @@ def api_kwargs(draw):
     hostile = draw(st.sets(st.sampled_from([a for a, (_, bad) in API_VALUES.items() if bad]),
                            min_size=k, max_size=k))
     kw = {a: draw(st.sampled_from(bad if a in hostile else valid)) for a, (valid, bad) in API_VALUES.items()}
-    either = draw(st.sampled_from(["time", "steps"]))  # exclusive (both: now and then)
-    if "time" not in hostile and "steps" not in hostile and not draw(_one_in(10)):
-        kw["steps" if either == "time" else "time"] = None
+    either = ({"time", "steps"} & hostile) or {draw(st.sampled_from(["time", "steps"]))}
+    if len(either) == 1 and not draw(_one_in(10)):  # exclusive (both: now and then)
+        kw[({"time", "steps"} - either).pop()] = None
     return kw
 
 
@@ -223,6 +225,7 @@ def test_build_spec_fuzzed(kw):
     """build_spec: a spec within its rules, or ValueError; never another exception or a warning."""
     kw = dict(kw)
     g, nmax = kw.pop("g"), kw.pop("nmax")
+    del kw["fit_window"]  # simulate's only
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
@@ -233,18 +236,16 @@ def test_build_spec_fuzzed(kw):
     _check_spec(s, dict(kw, g=g, nmax=nmax))
 
 
-FIT_WINDOWS = [(0.0, 2.0), (0.5, 1.0), [0, 3]], [(1, 0), (0, 0), (-1, 1), (0, math.inf), (math.nan, 1), "ab", (0, 1, 2), None, 5]
-
-
 @settings(max_examples=int(os.environ.get("SCE_FUZZ_EXAMPLES", 150)) // 3, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
-@given(api_kwargs(), st.sampled_from(FIT_WINDOWS[0] * 3 + FIT_WINDOWS[1]))
-def test_simulate_fuzzed(kw, fit_window):
+@given(api_kwargs())
+def test_simulate_fuzzed(kw):
     """simulate: a result whose summary is strict JSON with finite Γ_stat (the linear model's within
     a loose bound of g|n|^4), or ValueError (BlowUpError for an unstable dt)."""
     kw = dict(kw)
     g, nmax = kw.pop("g"), kw.pop("nmax")
     del kw["p"]  # build_spec's only
+    fit_window = kw.pop("fit_window")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
@@ -257,3 +258,32 @@ def test_simulate_fuzzed(kw, fit_window):
             return
     _check_summary(_strict_json(dumps(r.summary())), r.linear)
     assert r.fit_window == tuple(float(x) for x in fit_window)
+
+
+@pytest.mark.parametrize("argv,rc", [
+    (["--g", "0.5", "--nmax", "2", "--steps", "64", "--realizations", "2", "--json"], 0),
+    (["--g", "1", "--nmax", "2", "--linear", "--time", "0.5", "--workers", "2", "--json"], 0),
+    (["--g", "0.5", "--nmax", "3", "--steps", "64", "--burn-in", "0"], 0),  # progress bar on
+    (["--g", "0.5", "--nmax", "1000000000"], 2),
+    (["--g", "1e300", "--nmax", "2", "--steps", "10"], 2),
+])
+def test_simulate_subprocess_under_W_error(argv, rc, tmp_path):
+    """Real processes with warnings as errors: a result or one line and exit 2, nothing else."""
+    r = subprocess.run([sys.executable, "-W", "error", "-m", "validation", "simulate"] + argv, cwd=tmp_path,
+                       env=dict(os.environ, PYTHONPATH=ROOT), capture_output=True, text=True, timeout=120)
+    assert r.returncode == rc, r.stderr
+    if rc == 0:
+        if "--json" in argv:
+            _check_summary(_strict_json(r.stdout), "--linear" in argv)
+        assert "Traceback" not in r.stderr and "Warning" not in r.stderr, r.stderr
+    else:
+        assert r.stdout == "" and r.stderr.count("\n") == 1 and ": error: " in r.stderr, r.stderr
+
+
+@pytest.mark.slow
+def test_fuzz_long_profile():
+    """The fuzzed properties with 20x the examples (SCE_FUZZ_EXAMPLES, default 3000)."""
+    env = dict(os.environ, PYTHONPATH=ROOT, SCE_FUZZ_EXAMPLES=os.environ.get("SCE_FUZZ_EXAMPLES", "3000"))
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", __file__,
+                        "-k", "fuzzed"], cwd=ROOT, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-3000:]
