@@ -4,7 +4,9 @@ simulate: eq:langevin equ nondim (see `validation.api`). Without --time/--steps 
 duration rule applies (sec:simulations). --out FILE.npz (or FILE.h5, with h5py) writes parameters,
 seed, package version, per-mode/shell/class statistics and correlation functions; with --out a
 checkpoint directory FILE.ckpt/ is kept while running (removed on success): rerunning the same
-command after an interruption resumes and ends with the same numbers. --json prints the summary.
+command after an interruption resumes and ends with the same numbers (a damaged checkpoint is
+reported and recomputed; a second run on the same --out at the same time is refused). A run too
+large for the machine's memory is refused before it starts. --json prints the summary.
 A progress bar goes to stderr.
 
 verdict: `validation.verdict`; report: `validation.report`. Bad input: one line on stderr, exit
