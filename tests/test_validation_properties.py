@@ -69,9 +69,9 @@ NASTY = ["nan", "inf", "-inf", "text", "", "1e999", "0x10", "-1"]
 #: option -> (valid values of tiny runs: n_max <= 4, at most ~1000 steps; hostile values); one of
 #: --time, --steps is always given (the default duration is thousands of steps)
 CLI_VALUES = {
-    "--g": (["0", "0.5", "2", "5e-324", "1e-300", "-0.0", "0.013", "1e140"], ["1e300", "3e150", "-2"] + NASTY),
+    "--g": (["0", "0.5", "2", "5e-324", "1e-300", "-0.0", "0.013", "1e85"], ["1e300", "3e150", "1e88", "-2"] + NASTY),
     "--nmax": (["1", "2", "3", "4"], ["0", "1000000", "1000000000", "2.5", "inf"] + NASTY),
-    "--dt": ([None, None, None, "0.001", "0.000244140625", "0.5", "1000"], ["0", "1e-300", "5e-324"] + NASTY),
+    "--dt": ([None, None, None, "0.001", "0.000244140625", "0.5", "1000"], ["0", "1e-300", "5e-324", "1e-93"] + NASTY),
     "--time": (["0.02", "0.1"], ["1e300", "0", "1e-300"] + NASTY),
     "--steps": (["3", "50", "300"], ["2", "0", "100000000000000000000"] + NASTY),
     "--realizations": (["1", "2", "3"], ["0", "1000000000000"] + NASTY),
@@ -105,7 +105,8 @@ def _strict_json(text):
 
 def _check_summary(s, linear, richardson=False):
     """Finite numbers where the summary promises them (Γ_stat > 0 unless extrapolated: 2X(dt/2) -
-    X(dt) of a short noisy run can have either sign); the linear model's exact variance."""
+    X(dt) of a short noisy run can have either sign); the linear etd model's exact variance (euler's
+    is not: at the paper's dt and large g n_max it is linearly unstable)."""
     for k in ("g", "dt"):
         assert isinstance(s[k], float) and math.isfinite(s[k]), (k, s[k])
     assert s["steps"] >= 3 and s["burn_in_steps"] >= 0 and s["realizations"] >= 1
@@ -114,7 +115,7 @@ def _check_summary(s, linear, richardson=False):
         assert richardson or row["gamma_static"] > 0, row
         for k, v in row.items():
             assert v is None or isinstance(v, (int, float)) and math.isfinite(v), (k, v)
-    if linear and not richardson:  # Gamma_stat = g|n|^4 per class: a loose bound (P(miss) ~ 1e-6 for 2 modes)
+    if linear and s["integrator"] == "etd" and not richardson:  # Gamma_stat = g|n|^4 per class: a loose bound (P(miss) ~ 1e-6 for 2 modes)
         for row in s["classes"]:
             ratio = row["gamma_static"] / (s["g"] * row["n2"] ** 2)
             assert 1e-3 < ratio < 1e3, (row, ratio)
@@ -172,9 +173,9 @@ def test_simulate_cli_fuzzed(argv):
 HOSTILE = [math.nan, math.inf, -math.inf, -1, -0.5, "text", None, [1], 10**400, True]
 #: argument -> (valid values of tiny runs, hostile values)
 API_VALUES = {
-    "g": ([0.0, 0.5, 2, 5e-324, 1e-300, np.float32(0.25), 1e140], [1e300, 3e150, "0.5x"] + HOSTILE),
+    "g": ([0.0, 0.5, 2, 5e-324, 1e-300, np.float32(0.25), 1e85], [1e300, 3e150, 1e88, "0.5x"] + HOSTILE),
     "nmax": ([1, 2, 3, 2.0, np.int64(3)], [0, 1e6, 1e9, 10**18, 2.5, "3"] + HOSTILE),
-    "dt": ([None, None, 1e-3, 2.0**-12, 0.5], [0, 5e-324, 1e-300] + HOSTILE),
+    "dt": ([None, None, 1e-3, 2.0**-12, 0.5], [0, 5e-324, 1e-300, 1e-93] + HOSTILE),
     "steps": ([50, 300.0, 3], [2, 0, 2**63, 2.5] + HOSTILE),
     "time": ([0.02, 0.1], [1e300, 0, 1e-300] + HOSTILE),
     "realizations": ([1, 2, 3], [0, 10**12, 2.5] + HOSTILE),

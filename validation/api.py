@@ -193,8 +193,12 @@ def coarse_dt(g, nmax) -> float:
 
 #: the largest step count a run accepts: the step counters are int64
 MAX_STEPS = 2**62
-#: the largest rate Γ_n a run accepts (4 g n_max^4 at the corner of the linear model)
-MAX_RATE = 1e150
+#: the smallest dt a run accepts: the correlator's fits take moments of the lag times up to ~dt^3,
+#: which must stay normal float64 numbers
+MIN_DT = 1e-92
+#: the largest rate Γ_n a run accepts (4 g n_max^4 at the corner of the linear model), so that
+#: every default dt (>= 0.025 / Γ_max) is above MIN_DT
+MAX_RATE = 1e88
 #: memory-estimate coefficients, bytes per grid point: the step's scratch arrays per realization,
 #: the model's fixed arrays, the lattice SCE solve per point of its (4 nmax + 1)^2 padded grid
 #: (measured peaks with tracemalloc are 150-160, <= 64 and 100-120; rounded up)
@@ -283,8 +287,8 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
         _bad(f"g and nmax must be finite numbers in the float64 range, got g = {g!r:.40}, nmax = {nmax!r:.40}")
     check_scale(g, nmax)
     if g > 0 and math.log10(4 * g) + 4 * math.log10(nmax) > math.log10(MAX_RATE):
-        _bad(f"4 g n_max^4 = 4*{g:.3g}*{nmax}^4 is above {MAX_RATE:g}: the variances 1/(2Γ) and their "
-             "squares would not be normal float64 numbers")
+        _bad(f"4 g n_max^4 = 4*{g:.3g}*{nmax}^4 is above {MAX_RATE:g}: its time step would be below "
+             f"{MIN_DT:g}, too small for the correlator's fits in float64")
     if integrator not in INTEGRATORS:
         _bad(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
     if dealias not in DEALIAS:
@@ -317,6 +321,8 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
     if dt is None:
         dt = INTEGRATORS[integrator].default_dt(g, nmax, gamma_max, gamma_nl, operator)
     dt = _positive("dt", dt)
+    if dt < MIN_DT:
+        _bad(f"dt must be >= {MIN_DT:g} (the correlator's fits in float64), got {dt:.3g}")
     if dt * gamma_max < 2.0**-52:  # e^{-Γ dt} rounds to 1 at every mode: the run would measure nothing
         _bad(f"dt * max Γ_n = {dt:.3g} * {gamma_max:.3g} < 2^-52: no mode would move in a step in float64 "
              f"(dt{' or g' if linear else ''} too small)")

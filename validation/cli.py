@@ -88,7 +88,7 @@ def run_simulate(a) -> int:
               f"R={res.realizations} {res.integrator}/{res.operator}/{res.dealias} wall={res.wall_seconds:.1f}s")
         print(f"{'shell':>5} {'gamma_static':>14} {'+-':>9} {'gamma_dynamic':>14} {'+-':>9} {'gamma_initial':>14} {'+-':>9}")
         for sh in s["shells"]:
-            f = lambda x: float("nan") if x is None else x  # noqa: E731
+            f = lambda x: float("nan") if x is None else float(x)  # noqa: E731 -- "inf" in strict JSON
             print(f"{sh['n']:5d} {f(sh['gamma_static']):14.6g} {f(sh['gamma_static_err']):9.2g} "
                   f"{f(sh['gamma_dynamic']):14.6g} {f(sh['gamma_dynamic_err']):9.2g} {f(sh['gamma_initial']):14.6g} {f(sh.get('gamma_initial_err')):9.2g}")
     return 0
