@@ -49,23 +49,32 @@ def _checkpoints(ck):
     return sorted(f for f in os.listdir(ck) if f.endswith(".ckpt")) if os.path.isdir(ck) else []
 
 
+def _steps_done(ck):
+    """The step of every checkpoint in ck (each must pass its check: a kill leaves no partial file)."""
+    return [json.loads(str(runner.load_arrays(os.path.join(ck, f))["meta"]))["step"] for f in _checkpoints(ck)]
+
+
 def test_sigkill_at_random_moments_then_resume(tmp_path, reference):
-    """Killed with SIGKILL 3 times at seeded random moments (during steps, writes, or start-up),
-    every checkpoint left passes its check, and the rerun ends with the uninterrupted numbers."""
+    """Killed with SIGKILL 4 times at seeded random moments (once during start-up, then a random
+    delay after random steps were checkpointed: during steps or writes), every checkpoint left
+    passes its check, and the rerun ends with the uninterrupted numbers."""
     ck, out = str(tmp_path / "ck"), str(tmp_path / "out.npz")
     cmd = [sys.executable, "-c", RUN, json.dumps(ARGS), ck, out]
-    kill_at = np.random.default_rng(20261216).uniform(0.8, 2.5, size=3)
-    steps_seen = []
-    for t in kill_at:
-        proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        time.sleep(t)
+    rng = np.random.default_rng(20261216)
+    targets = [None] + sorted(rng.choice(np.arange(1, ARGS["steps"] // 64 - 4), 3, replace=False) * 64)
+    for target in targets:
+        proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        if target is None:
+            time.sleep(rng.uniform(0.1, 0.6))
+        else:
+            while min(_steps_done(ck) or [0]) < target:
+                assert proc.poll() is None, "the run ended before it was killed"
+                time.sleep(0.005)
+            time.sleep(rng.uniform(0.0, 0.05))
         proc.send_signal(signal.SIGKILL)
         proc.wait()
-        for f in _checkpoints(ck):
-            state = runner.load_arrays(os.path.join(ck, f))  # raises if a kill left a partial file
-            steps_seen.append(json.loads(str(state["meta"]))["step"])
-    assert not os.path.exists(out)
-    assert max(steps_seen) > 0  # some kill came after a checkpoint: the rerun resumes
+        _steps_done(ck)
+    assert not os.path.exists(out) and 0 < min(_steps_done(ck)) < ARGS["steps"]
     subprocess.run(cmd, env=_env(), check=True, capture_output=True, timeout=120)
     with np.load(out) as z:
         _assert_identical(reference, {k: z[k] for k in z.files})
