@@ -182,7 +182,7 @@ API_VALUES = {
     "workers": ([1], [0, 2.5] + HOSTILE),
     "batch": ([None, 1, 2, 5], [0, 10**12, 1.5] + HOSTILE),
     "burn_in": ([0, 0.01, None], [1e300, -1e-9] + HOSTILE),
-    "seed": ([0, 7, 2**64, np.uint64(3)], [-5, 1.5] + HOSTILE),
+    "seed": ([0, 7, 2**64, 16347841621347268350, np.uint64(3)], [-5, 1.5] + HOSTILE),
     "sample_every": ([1, 1, 2], [0, 1.5, 10**6] + HOSTILE),
     "max_lag": ([None, 0.01, 1.0], [0, 1e300, 1e-300] + HOSTILE),
     "fft_workers": ([1], [0] + HOSTILE),

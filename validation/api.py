@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import os
 import time as _time
 from dataclasses import dataclass, field
@@ -206,14 +207,17 @@ _BYTES_STEP, _BYTES_MODEL, _BYTES_SCE = 256, 64, 256
 
 
 def _integer(name, x, lo=1) -> int:
-    """x as an int; ValueError unless it is a finite integer >= lo (an integer-valued float counts)."""
-    try:
-        ok = not isinstance(x, (bool, str)) and math.isfinite(float(x)) and float(x) == int(x) >= lo
-    except (TypeError, ValueError, OverflowError):
-        ok = False
-    if not ok:
-        _bad(f"{name} must be an integer >= {lo}, got {x!r}")
-    return int(x)
+    """x as an int; ValueError unless it is an integer >= lo (an integer-valued finite float counts)."""
+    v = None
+    if isinstance(x, (bool, np.bool_)):
+        pass
+    elif isinstance(x, numbers.Integral):
+        v = int(x)
+    elif isinstance(x, numbers.Real) and math.isfinite(x) and float(x).is_integer():
+        v = int(x)
+    if v is None or v < lo:
+        _bad(f"{name} must be an integer >= {lo}, got {x!r:.60}")
+    return v
 
 
 def _positive(name, x, zero_ok=False) -> float:
