@@ -178,7 +178,7 @@ API_VALUES = {
     "dt": ([None, None, 1e-3, 2.0**-12, 0.5], [0, 5e-324, 1e-300, 1e-93] + HOSTILE),
     "steps": ([50, 300.0, 3], [2, 0, 2**63, 2.5] + HOSTILE),
     "time": ([0.02, 0.1], [1e300, 0, 1e-300] + HOSTILE),
-    "realizations": ([1, 2, 3], [0, 10**12, 2.5] + HOSTILE),
+    "realizations": ([1, 2, 3], [0, 10**12, 2.5] + HOSTILE),  # HOSTILE has 10**400
     "workers": ([1], [0, 2.5] + HOSTILE),
     "batch": ([None, 1, 2, 5], [0, 10**12, 1.5] + HOSTILE),
     "burn_in": ([0, 0.01, None], [1e300, -1e-9] + HOSTILE),

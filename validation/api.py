@@ -272,7 +272,8 @@ def _check_memory(nmax, dealias, batch, R, workers, levels, p, linear):
     need, have = memory_estimate(nmax, dealias, batch, R, workers, levels, p, linear), available_memory()
     if need > have:
         M = grid_size(nmax, dealias)
-        _bad(f"the run needs about {need / 2**30:.3g} GiB of memory (grid {M}x{M}, batch {batch}, "
+        gib = f"about {need / 2**30:.3g}" if need < 1e300 else "more than 1e290"  # an int beyond float64
+        _bad(f"the run needs {gib} GiB of memory (grid {M}x{M}, batch {batch}, "
              f"{R} realizations, {levels} correlator levels) but {have / 2**30:.3g} GiB is available: "
              "lower nmax, realizations or batch")
 
