@@ -341,6 +341,7 @@ def test_cli_resumes_from_its_checkpoint(tmp_path, capsys):
     from it (the checkpoint is read: a tampered one changes the result) and gives the numbers of an
     uninterrupted run."""
     from validation import simulate
+    from validation.engine.runner import load_arrays, save_arrays
     g, n = SMALL["g"], SMALL["nmax"]
     kw = dict(dt=SMALL["dt"], steps=512, realizations=2, seed=SMALL["seed"], burn_in=0.0)
     args = small_args(steps=512)
@@ -348,14 +349,13 @@ def test_cli_resumes_from_its_checkpoint(tmp_path, capsys):
     out = tmp_path / "run.npz"
     for tamper in (False, True):
         ckpt = tmp_path / "run.ckpt"
-        assert simulate(g, n, checkpoint=str(ckpt), _segment=128, _stop_after_segments=1, **kw) is None
-        (task,) = sorted(ckpt.glob("task*.npz"))
-        with np.load(task) as z:
-            saved = dict(z)
+        assert simulate(g, n, checkpoint=str(ckpt), segment=128, stop_after_segments=1, **kw) is None
+        (task,) = sorted(ckpt.glob("task*.ckpt"))
+        saved = load_arrays(str(task))
         assert json.loads(str(saved["meta"]))["step"] == 128  # interrupted after one segment
         if tamper:
             saved["corr.acc"] = 2 * saved["corr.acc"]  # the correlator's sums (lag 0: the variance)
-            np.savez(task, **saved)
+            save_arrays(str(task), saved)  # a valid (checksummed) file with other numbers
         d = cli_json(args + ["--out", str(out)], capsys)
         assert not ckpt.exists()
         ref.pop("wall_seconds", None)

@@ -102,13 +102,13 @@ def test_initial_shape_count_and_symmetry_are_checked(tmp_path):
 def test_checkpoint_remembers_the_initial_states(tmp_path):
     d = _linear_states(R=2)
     ck = str(tmp_path / "ck")
-    args = dict(steps=256, seed=5, burn_in=0.0, _segment=64)
-    assert simulate(G, NMAX, realizations=2, checkpoint=ck, _stop_after_segments=1, **args) is None
+    args = dict(steps=256, seed=5, burn_in=0.0, segment=64)
+    assert simulate(G, NMAX, realizations=2, checkpoint=ck, stop_after_segments=1, **args) is None
     with pytest.raises(ValueError, match="different initial states"):
         simulate(G, NMAX, initial=d, checkpoint=ck, **args)
     ck2 = str(tmp_path / "ck2")
     ref = simulate(G, NMAX, initial=d, **args)
-    assert simulate(G, NMAX, initial=d, checkpoint=ck2, _stop_after_segments=2, **args) is None
+    assert simulate(G, NMAX, initial=d, checkpoint=ck2, stop_after_segments=2, **args) is None
     res = simulate(G, NMAX, initial=d, checkpoint=ck2, **args)
     assert np.array_equal(ref.n2class.C, res.n2class.C) and np.array_equal(ref.mode.variance, res.mode.variance)
 
@@ -152,12 +152,12 @@ def test_target_error_resumes(tmp_path):
     """Interrupted and resumed, a target_error run ends with the numbers of an uninterrupted one,
     which are those of one run of all its realizations (bit for bit; the per-mode C to rounding,
     its sum over chunks being grouped by batch)."""
-    args = dict(TARGET, time=0.5, realizations=8, target_error=0.2, _segment=64)
+    args = dict(TARGET, time=0.5, realizations=8, target_error=0.2, segment=64)
     ref = simulate(**args)
     assert ref.extra["target"]["batches"] > 1
     ck = str(tmp_path / "ck")
     for _ in range(50):  # interrupted after every 3 segments, resumed
-        res = simulate(**args, checkpoint=ck, _stop_after_segments=3)
+        res = simulate(**args, checkpoint=ck, stop_after_segments=3)
         if res is not None:
             break
     assert res is not None and res.realizations == ref.realizations

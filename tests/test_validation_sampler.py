@@ -158,10 +158,10 @@ def test_unadjusted_chain_is_biased_adjusted_is_not(rng):
 
 
 def test_resume_and_workers_are_bit_identical(tmp_path):
-    kw = dict(chains=3, trajectories=30, burn_in=10, seed=9, _segment=10)
+    kw = dict(chains=3, trajectories=30, burn_in=10, seed=9, segment=10)
     ref = sample(0.5, 3, **kw)
     ck = str(tmp_path / "ck")
-    assert sample(0.5, 3, checkpoint=ck, _stop_after_segments=2, **kw) is None
+    assert sample(0.5, 3, checkpoint=ck, stop_after_segments=2, **kw) is None
     resumed = sample(0.5, 3, checkpoint=ck, **kw)
     two = sample(0.5, 3, workers=2, **kw)
     for other in (resumed, two):
@@ -198,12 +198,12 @@ def test_tuning_freezes_eps_and_reaches_the_target_acceptance():
 def test_target_error_stops_at_the_target(capsys):
     lines = []
     res = sample(1.0, 3, chains=4, trajectories=2000, burn_in=30, seed=1, target_error=0.03,
-                 log=lines.append, _segment=20)
+                 log=lines.append, segment=20)
     rel = res.shell.gamma_static_err[0] / res.shell.gamma_static[0]
     assert rel <= 0.03 and res.trajectories < 2000
     assert len(lines) == 1 and "estimated" in lines[0]
     # the segments change nothing: a fixed run of the same length gives the same numbers
-    fixed = sample(1.0, 3, chains=4, trajectories=res.trajectories, burn_in=30, seed=1, _segment=20)
+    fixed = sample(1.0, 3, chains=4, trajectories=res.trajectories, burn_in=30, seed=1, segment=20)
     assert np.array_equal(fixed.shell.gamma_static, res.shell.gamma_static)
 
 

@@ -4,7 +4,9 @@ simulate: eq:langevin equ nondim (see `validation.api`). Without --time/--steps 
 duration rule applies (sec:simulations). --out FILE.npz (or FILE.h5, with h5py) writes parameters,
 seed, package version, per-mode/shell/class statistics and correlation functions; with --out a
 checkpoint directory FILE.ckpt/ is kept while running (removed on success): rerunning the same
-command after an interruption resumes and ends with the same numbers. --json prints the summary.
+command after an interruption resumes and ends with the same numbers (a damaged checkpoint is
+reported and recomputed; a second run on the same --out at the same time is refused). A run too
+large for the machine's memory is refused before it starts. --json prints the summary.
 A progress bar goes to stderr.
 
 sample: exact equilibrium statics by Hybrid Monte Carlo (see `validation.sampling`).
@@ -15,7 +17,6 @@ status 2 (a diverged integration: exit status 1).
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 
 from sce.cli_util import ArgumentParser, dumps
@@ -23,6 +24,7 @@ from sce.cli_util import ArgumentParser, dumps
 from . import report, verdict
 from .api import simulate
 from .engine.integrators import BlowUpError
+from .engine.runner import remove_checkpoint
 from .io import HDF5_SUFFIXES, require_h5py
 
 SIMULATE_DESCRIPTION = __doc__.split("\n\n")[1].split(": ", 1)[1] + " Bad input: one line on stderr, exit status 2."
@@ -37,7 +39,9 @@ def add_simulate_arguments(p: argparse.ArgumentParser):
     d.add_argument("--time", type=float, default=None, help="measured duration after burn-in (bar time units; default: the paper's rule, 4x the smallest power of 2 above 1/(1+g))")
     d.add_argument("--steps", type=int, default=None, help="measured steps after burn-in")
     p.add_argument("--dt", type=float, default=None,
-                   help="time step (default: etd, the largest power of 2 <= 0.1/max(Γ_SCE - g|n|^4); euler, the paper's rule)")
+                   help="time step (default: etd, the largest power of 2 <= C/max(Γ_SCE - g|n|^4), C = 0.1 clip((g n_max/10)^(1/3), 1/4, 1), "
+                        "0.01 with --operator bare; etd --linear, exact for any dt: the largest power of 2 <= 0.1/max(g n_max^4, 1+g); "
+                        "euler, the paper's: the largest power of 2 below 4/(n_max^3 (1 + 4 g n_max)))")
     p.add_argument("--realizations", type=int, default=None,
                    help="independent realizations R (batched; errors from their spread; default 8, or one per --initial state)")
     p.add_argument("--workers", type=int, default=1, help="processes (results do not depend on it)")
@@ -51,7 +55,7 @@ def add_simulate_arguments(p: argparse.ArgumentParser):
     p.add_argument("--linear", action="store_true", help="switch the nonlinear term off (exact OU check)")
     p.add_argument("--richardson", action="store_true",
                    help="also run dt/2 and extrapolate the statics: 2 X(dt/2) - X(dt)")
-    p.add_argument("--burn-in", type=float, default=None, help="burn-in time (default 2/(1+g); 0 with --initial)")
+    p.add_argument("--burn-in", type=float, default=None, help="burn-in time (default 2/(1+g); 0 with --initial, and for etd --linear, which starts in its exact stationary state)")
     p.add_argument("--initial", default=None, metavar="FILE",
                    help="start from equilibrium: an .npz of states (R, 2n_max+1, n_max+1) with g, nmax, dealias, seed "
                         "(python -m validation sample --save-states FILE), one state per realization")
@@ -90,7 +94,7 @@ def run_simulate(a) -> int:
         sys.stderr.write(f"{a.prog}: {res.message}\n")
     if a.out:
         res.save(a.out)
-        shutil.rmtree(ckpt, ignore_errors=True)
+        remove_checkpoint(ckpt)
     s = res.summary()
     if a.json:
         sys.stdout.write(dumps(s) + "\n")
@@ -99,7 +103,7 @@ def run_simulate(a) -> int:
               f"R={res.realizations} {res.integrator}/{res.operator}/{res.dealias} wall={res.wall_seconds:.1f}s")
         print(f"{'shell':>5} {'gamma_static':>14} {'+-':>9} {'gamma_dynamic':>14} {'+-':>9} {'gamma_initial':>14} {'+-':>9}")
         for sh in s["shells"]:
-            f = lambda x: float("nan") if x is None else x  # noqa: E731
+            f = lambda x: float("nan") if x is None else float(x)  # noqa: E731 -- "inf" in strict JSON
             print(f"{sh['n']:5d} {f(sh['gamma_static']):14.6g} {f(sh['gamma_static_err']):9.2g} "
                   f"{f(sh['gamma_dynamic']):14.6g} {f(sh['gamma_dynamic_err']):9.2g} {f(sh['gamma_initial']):14.6g} {f(sh.get('gamma_initial_err')):9.2g}")
     return 0

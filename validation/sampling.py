@@ -210,8 +210,8 @@ def _result(spec, states, wall, mass, linear) -> SampleResult:
 
 def sample(g, nmax, *, chains=4, trajectories=1000, burn_in=200, seed=0, executor: Executor | None = None,
            workers=1, checkpoint=None, target_error=None, target_shell=1, mass="scsa", eps=None, nleap=None,
-           dealias="exact", linear=False, progress=False, log=None, _segment=SEGMENT,
-           _stop_after_segments=None) -> SampleResult | None:
+           dealias="exact", linear=False, progress=False, log=None, segment=SEGMENT,
+           stop_after_segments=None) -> SampleResult | None:
     """Sample exp(-2E) with R = `chains` HMC chains and measure the statics (module docstring).
 
     trajectories: measured trajectories per chain after `burn_in` (with target_error: the cap).
@@ -220,7 +220,8 @@ def sample(g, nmax, *, chains=4, trajectories=1000, burn_in=200, seed=0, executo
     default: fewer force evaluations per independent sample than "sce" at g = 0.01, n_max = 20,
     benchmarks/bench_sampler.py --masses) or "sce" (eq:disc integ eq). progress: a tqdm bar on stderr with the current relative
     standard error of shell `target_shell` and an ETA. log: a callable receiving text lines (the
-    target-error cost estimate). _segment, _stop_after_segments: testing aids (see
+    target-error cost estimate). segment: trajectories per checkpointed segment; stop_after_segments
+    (for tests of resume): stop as if interrupted (see
     `validation.engine.runner.run_tasks`; a stopped run returns None).
     """
     _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps, nleap, dealias, linear,
@@ -235,7 +236,7 @@ def sample(g, nmax, *, chains=4, trajectories=1000, burn_in=200, seed=0, executo
     if checkpoint is None and target_error is not None:  # the segments need somewhere to live
         tmp = tempfile.TemporaryDirectory(prefix="sample-")
         checkpoint = tmp.name
-    R, burn, seg = spec["realizations"], spec["burn_in"], int(_segment)
+    R, burn, seg = spec["realizations"], spec["burn_in"], int(segment)
     bar = progress_bar(R * (burn + trajectories), "sample", bool(progress))
     t0 = time.perf_counter()
 
@@ -251,7 +252,7 @@ def sample(g, nmax, *, chains=4, trajectories=1000, burn_in=200, seed=0, executo
 
     try:
         if target_error is None:
-            states = run_to(burn + trajectories, _stop_after_segments)
+            states = run_to(burn + trajectories, stop_after_segments)
         else:
             total = burn + min(seg, trajectories)
             states = run_to(total)
