@@ -414,3 +414,26 @@ def test_scheduler_without_dask_is_one_line_error(tmp_path, monkeypatch, capsys)
                    "--scheduler", "tcp://127.0.0.1:1", "--no-progress"])
     err = capsys.readouterr().err
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "dask" in err
+
+
+def test_damaged_cache_entry_is_reported_and_recomputed(tiny_report, tmp_path, capsys):
+    """A truncated cached run and a corrupted theory entry: each reported in one line, recomputed (never
+    used), and the tables come out as before."""
+    import shutil
+    out = str(tmp_path / "again")
+    shutil.copytree(tiny_report, out)
+    cache = os.path.join(out, "cache")
+    runs = sorted(f for f in os.listdir(cache) if f.endswith(".npz") and not f.startswith("theory_"))
+    theory = sorted(f for f in os.listdir(cache) if f.startswith("theory_"))
+    with open(os.path.join(cache, runs[0]), "r+b") as fh:
+        fh.truncate(os.path.getsize(fh.name) // 2)
+    with open(os.path.join(cache, theory[0]), "r+b") as fh:
+        fh.seek(-20, os.SEEK_END)
+        fh.write(b"\0" * 20)
+    capsys.readouterr()
+    REP.build_report(out, (0.5, 5.0), 4, tiny=True, workers=1, progress=False, argv=["--tiny"])
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "damaged" in ln]
+    assert len(err) == 2 and runs[0][:-4] in err[0] + err[1], err
+    for nm in ("table_statics.csv", "table_dynamics.csv"):
+        with open(os.path.join(tiny_report, nm)) as a, open(os.path.join(out, nm)) as b:
+            assert a.read() == b.read(), nm

@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +31,7 @@ from sce.screened import solve_screened_continuous, solve_screened_lattice
 
 from .engine.lattice import CompactLattice
 from .engine.measure import fit_gamma
+from .engine.runner import CorruptFileError, load_arrays, save_arrays
 
 __all__ = ["TheoryLines", "harmonic_means", "sce_lines", "scsa_lines", "THEORIES", "all_theories",
            "continuous_gamma", "continuous_scsa_gamma", "cached_theories", "lattice_theories", "theory_dynamic"]
@@ -150,13 +152,18 @@ def cached_theories(g: float, nmax: int, cache_dir: str, n_cont: np.ndarray):
     loaded from / saved to cache_dir/theory_<hash>.npz."""
     key = f"theory_{_source_hash()}_{float(g)!r}_{int(nmax)}_{len(n_cont)}"
     path = os.path.join(cache_dir, key + ".npz")
+    z = None
     if os.path.exists(path):
-        with np.load(path) as z:
-            meta = json.loads(str(z["meta"]))
-            th = {nm: TheoryLines(nm, float(g), int(nmax), z[f"{nm}_mode"], z[f"{nm}_shell"], z[f"{nm}_class"],
-                                  float(meta["residual"][nm])) for nm in meta["names"]}
-            cont = {nm: (z[f"cont_{nm}"] if f"cont_{nm}" in z.files else None) for nm in ("SCE", "SCSA")}
-            return th, meta["missing"], cont
+        try:
+            z = load_arrays(path)
+        except CorruptFileError as e:  # never used: reported in one line and recomputed
+            sys.stderr.write(f"validation: theory cache {key} is damaged ({e}); recomputing it\n")
+    if z is not None:
+        meta = json.loads(str(z["meta"]))
+        th = {nm: TheoryLines(nm, float(g), int(nmax), z[f"{nm}_mode"], z[f"{nm}_shell"], z[f"{nm}_class"],
+                              float(meta["residual"][nm])) for nm in meta["names"]}
+        cont = {nm: z.get(f"cont_{nm}") for nm in ("SCE", "SCSA")}
+        return th, meta["missing"], cont
     th, missing = all_theories(g, nmax)
     cont = {"SCE": continuous_gamma(g, nmax, n_cont),
             "SCSA": continuous_scsa_gamma(g, nmax, n_cont) if "SCSA" in th else None}
@@ -168,7 +175,5 @@ def cached_theories(g: float, nmax: int, cache_dir: str, n_cont: np.ndarray):
             arrays[f"cont_{nm}"] = v
     meta = dict(names=list(th), missing=missing, residual={nm: t.residual for nm, t in th.items()})
     os.makedirs(cache_dir, exist_ok=True)
-    tmp = path + ".tmp.npz"
-    np.savez(tmp, meta=json.dumps(meta), **arrays)
-    os.replace(tmp, path)
+    save_arrays(path, dict(arrays, meta=json.dumps(meta)))
     return th, missing, cont

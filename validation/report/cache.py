@@ -22,20 +22,21 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
+import sys
 import threading
 import time
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass
 from types import SimpleNamespace
 
-import numpy as np
 
 import sce
 
 from ..api import build_spec, simulate
 from ..engine import sampler
-from ..engine.runner import progress_bar
+from ..engine.runner import (CorruptFileError, load_arrays, progress_bar, read_checked, remove_checkpoint,
+                             save_arrays, write_checked)
+from ..io import flat_record
 
 #: bump when the report's cached result format or a run's meaning changes
 CACHE_VERSION = 1
@@ -138,20 +139,27 @@ class ProgressBoard:
 
 
 # ------------------------------------------------------------------------------------------
-def _save_npz(path, **arrays):
-    tmp = path + ".tmp.npz"
-    np.savez(tmp, **{k: np.asarray(v) for k, v in arrays.items()})
-    os.replace(tmp, path)
-
-
 def load_result(path: str) -> SimpleNamespace:
-    """A cached result as a namespace of arrays (0-d arrays become Python scalars)."""
-    out = {}
-    with np.load(path, allow_pickle=False) as z:
-        for k in z.files:
-            v = z[k]
-            out[k] = v.item() if v.ndim == 0 else v
-    return SimpleNamespace(**out)
+    """A cached result (a checked file, ``validation.engine.runner.save_arrays``) as a namespace of
+    arrays (0-d arrays become Python scalars); CorruptFileError if it fails its check."""
+    return SimpleNamespace(**{k: (v.item() if v.ndim == 0 else v) for k, v in load_arrays(path).items()})
+
+
+def _cached(cache_dir: str, key: str) -> bool:
+    """Whether run `key` is in the cache, intact: a truncated or corrupted entry is reported in one
+    line on stderr, removed and recomputed, never used."""
+    paths = [os.path.join(cache_dir, key + ext) for ext in (".npz", ".json")]
+    if not all(os.path.exists(p) for p in paths):
+        return False
+    try:
+        load_arrays(paths[0])
+        json.loads(read_checked(paths[1]))
+        return True
+    except (CorruptFileError, ValueError) as e:
+        sys.stderr.write(f"validation.report: cache entry {key} is damaged ({e}); recomputing it\n")
+        for p in paths:
+            os.remove(p)
+        return False
 
 
 def _drive_langevin(run, key, cache_dir, executor, board):
@@ -162,11 +170,8 @@ def _drive_langevin(run, key, cache_dir, executor, board):
                    batch=p["batch"], burn_in=p["burn_in"], max_lag=p["max_lag"],
                    fit_window=p["fit_window"], executor=executor, checkpoint=ck,
                    progress=lambda units: board.set(key, units))
-    path = os.path.join(cache_dir, key + ".npz")
-    tmp = path + ".tmp.npz"
-    res.save(tmp)
-    os.replace(tmp, path)
-    shutil.rmtree(ck, ignore_errors=True)
+    save_arrays(os.path.join(cache_dir, key + ".npz"), flat_record(res))
+    remove_checkpoint(ck)
     board.finish(key)
     return dict(wall_seconds=res.wall_seconds, elapsed_seconds=res.elapsed_seconds,
                 dt=res.dt, steps=res.steps, burn_in_steps=res.burn_in_steps)
@@ -184,8 +189,8 @@ def _drive_hmc(run, key, cache_dir, executor, board, segment=sampler.SEGMENT, st
     if out is None:
         return None
     out["elapsed_seconds"] = time.perf_counter() - t0
-    _save_npz(os.path.join(cache_dir, key + ".npz"), **out)
-    shutil.rmtree(os.path.join(cache_dir, key + ".ckpt"), ignore_errors=True)
+    save_arrays(os.path.join(cache_dir, key + ".npz"), out)
+    remove_checkpoint(os.path.join(cache_dir, key + ".ckpt"))
     board.finish(key)
     return dict(wall_seconds=out["wall_seconds"], elapsed_seconds=out["elapsed_seconds"])
 
@@ -204,8 +209,7 @@ def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True
     board = ProgressBoard(runs, keys, enabled=progress)
     todo = []
     for r, k in zip(runs, keys):
-        if os.path.exists(os.path.join(cache_dir, k + ".npz")) and os.path.exists(
-                os.path.join(cache_dir, k + ".json")):
+        if _cached(cache_dir, k):
             board.finish(k)
         elif k not in [t[1] for t in todo]:
             todo.append((r, k))
@@ -217,10 +221,7 @@ def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True
         meta.update(kind=r.kind, g=r.g, nmax=r.nmax, role=r.role, key=k, params=r.p,
                     resolved=resolved(r), version=sce.__version__,
                     finished_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
-        tmp = os.path.join(cache_dir, k + ".json.tmp")
-        with open(tmp, "w") as fh:
-            json.dump(meta, fh, indent=1, default=str)
-        os.replace(tmp, os.path.join(cache_dir, k + ".json"))
+        write_checked(os.path.join(cache_dir, k + ".json"), json.dumps(meta, indent=1, default=str).encode())
         return k
 
     try:
@@ -235,7 +236,6 @@ def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True
         board.close()
     out = {}
     for k in keys:
-        with open(os.path.join(cache_dir, k + ".json")) as fh:
-            meta = json.load(fh)
+        meta = json.loads(read_checked(os.path.join(cache_dir, k + ".json")))
         out[k] = (load_result(os.path.join(cache_dir, k + ".npz")), meta)
     return out
