@@ -132,13 +132,10 @@ def test_shell_weights():
     assert np.allclose(lat.shell_matrix.sum(1), 1) and np.allclose(lat.class_matrix.sum(1), 1)
 
 
-def test_bad_input():
+@pytest.mark.parametrize("g, nmax, dealias", [(-1.0, 4, "exact"), (1.0, 0, "exact"), (1.0, 4, "bogus")])
+def test_bad_input(g, nmax, dealias):
     with pytest.raises(ValueError):
-        FvKModel(-1.0, 4)
-    with pytest.raises(ValueError):
-        FvKModel(1.0, 0)
-    with pytest.raises(ValueError):
-        FvKModel(1.0, 4, dealias="bogus")
+        FvKModel(g, nmax, dealias=dealias)
 
 
 def test_from_full_plane_is_the_rfft_layout():

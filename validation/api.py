@@ -81,13 +81,10 @@ BATCH_POINTS = 8 * 81 * 81
 
 
 @dataclass(frozen=True)
-class SimulationSpec:
-    """A fully resolved run: every default rule applied (made by `build_spec`).
-
-    gamma_max = max_n Γ_n (the discrete SCE rates, or 4 g nmax^4 for the linear model);
-    gamma_nl = max_n (Γ_SCE,n - g|n|^4), the largest nonlinear rate (0 for the linear model);
-    levels, p: the multiple-tau correlator (validation.engine.measure).
-    """
+class RunParameters:
+    """What a run is: the model (g, nmax, linear), its numerics (integrator, dealias, operator, dt)
+    and its size (steps after burn_in_steps, realizations from seed). Shared by the spec of a run
+    and its result."""
 
     g: float
     nmax: int
@@ -100,6 +97,17 @@ class SimulationSpec:
     dealias: str
     linear: bool
     operator: str
+
+
+@dataclass(frozen=True)
+class SimulationSpec(RunParameters):
+    """A fully resolved run: every default rule applied (made by `build_spec`).
+
+    gamma_max = max_n Γ_n (the discrete SCE rates, or 4 g nmax^4 for the linear model);
+    gamma_nl = max_n (Γ_SCE,n - g|n|^4), the largest nonlinear rate (0 for the linear model);
+    levels, p: the multiple-tau correlator (validation.engine.measure).
+    """
+
     fft_workers: int
     batch: int
     sample_every: int
@@ -128,18 +136,7 @@ class ModeStatistics:
 
 
 @dataclass(frozen=True)
-class SimulationResult:
-    g: float
-    nmax: int
-    dt: float
-    steps: int
-    burn_in_steps: int
-    realizations: int
-    seed: int
-    integrator: str
-    dealias: str
-    linear: bool
-    operator: str
+class SimulationResult(RunParameters):
     sample_every: int
     fit_window: tuple
     wall_seconds: float
