@@ -8,6 +8,8 @@
 * ``check_lattice_kind``: a lattice is ``"box"`` (|n_x|, |n_y| <= n_max) or ``"disk"`` (|n| <= n_max).
 * ``check_tol``: a tolerance (max relative residual) lies in (0, 1].
 * ``check_maxiter``: an iteration budget is an integer >= 1.
+* ``check_memory``: a solve's memory estimate is at most the machine's physical memory
+  (``machine_memory``), checked before anything is allocated.
 
 Each raises ``ValueError`` naming the argument, the rule and the value given.
 """
@@ -15,9 +17,10 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 
 __all__ = ["LATTICES", "MAX_G_NMAX4", "check_g", "check_nmax", "check_scale", "check_lattice_kind", "check_tol",
-           "check_maxiter"]
+           "check_maxiter", "check_memory", "machine_memory"]
 
 LATTICES = ("box", "disk")
 #: The largest g·n_max⁴ (≈ Γ at the cut-off) the solvers accept: the lattice sums reach a few
@@ -80,3 +83,23 @@ def check_maxiter(maxiter, name="maxiter") -> int:
     if isinstance(maxiter, bool) or not isinstance(maxiter, numbers.Integral) or maxiter < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {maxiter!r}")
     return int(maxiter)
+
+
+def machine_memory() -> int:
+    """The machine's physical memory in bytes (``os.sysconf``; else ``MemTotal`` of /proc/meminfo)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemTotal:"):
+                    return 1024 * int(line.split()[1])
+    raise OSError("cannot determine the machine's memory")
+
+
+def check_memory(nbytes, what):
+    """ValueError unless ``nbytes`` (the memory estimate of ``what``) is at most ``machine_memory()``."""
+    have = machine_memory()
+    if nbytes > have:
+        raise ValueError(f"{what} needs about {nbytes / 2**30:.1f} GiB (estimated from its padded FFT grid), "
+                         f"more than this machine's {have / 2**30:.1f} GiB")

@@ -48,6 +48,8 @@ __all__ = [
     "Lattice",
     "KernelFFT",
     "get_lattice",
+    "fft_side",
+    "solve_memory",
     "difference_grid",
     "bare_weight",
     "kernel_fft",
@@ -114,6 +116,19 @@ class Lattice:
         return self.nx * self.nx + self.ny * self.ny
 
 
+def fft_side(nmax):
+    """The FFT side M of the lattice sums for n_max: the smallest fast even real-FFT length >= 4 n_max + 2
+    (even, for the D4 cosine/sine transforms, whose length-M/2+1 DCT-I runs as a length-M FFT)."""
+    return 2 * sfft.next_fast_len((4 * nmax + 2) // 2, real=True)
+
+
+def solve_memory(nmax, arrays):
+    """Bytes a lattice solve at n_max holds at its peak, as ``arrays`` float64 arrays of the padded
+    M×M FFT grid (M = ``fft_side(n_max)``): the lattice, the (4n_max+1)² difference grid, the kernel
+    transforms and the GMRES basis all scale as M²."""
+    return 8 * arrays * fft_side(nmax) ** 2
+
+
 @functools.lru_cache(maxsize=16)
 def _lattice(nmax, kind):
     r = np.arange(-nmax, nmax + 1)
@@ -125,9 +140,7 @@ def _lattice(nmax, kind):
     mask[nmax, nmax] = False
     for a in (nx, ny, mask):
         a.setflags(write=False)
-    # even (for the D4 cosine/sine transforms, whose length-M/2+1 DCT-I runs as a length-M FFT)
-    M = 2 * sfft.next_fast_len((4 * nmax + 2) // 2, real=True)
-    return Lattice(nmax, kind, nx, ny, mask, M)
+    return Lattice(nmax, kind, nx, ny, mask, fft_side(nmax))
 
 
 def get_lattice(nmax, lattice="box"):

@@ -24,13 +24,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .checks import check_g, check_maxiter, check_scale, check_tol
+from .checks import check_g, check_lattice_kind, check_maxiter, check_memory, check_nmax, check_scale, check_tol
 from .continuous import solve_continuous
-from .kernel import first_order_sum, get_lattice, lattice_sum, shell_stats, symmetrize
+from .kernel import first_order_sum, get_lattice, lattice_sum, shell_stats, solve_memory, symmetrize
 from .newton import damped_newton, gmres
 from .solution import Solution
 
-__all__ = ["LatticeSolution", "LatticeModes", "solve_lattice", "residual_lattice", "continuous_guess",
+__all__ = ["SOLVE_ARRAYS", "LatticeSolution", "LatticeModes", "solve_lattice", "residual_lattice", "continuous_guess",
            "lattice_problem", "lattice_start", "lattice_fields", "masked_newton_step", "relative_update"]
 
 
@@ -137,10 +137,19 @@ class LatticeModes(Solution):
                            getattr(self, "_gamma_continuous", None))
 
 
-def lattice_problem(g, nmax, lattice, tol, maxiter):
+#: Float64 arrays of the padded M×M FFT grid that bound a bare lattice solve's peak memory.
+SOLVE_ARRAYS = 16
+
+
+def lattice_problem(g, nmax, lattice, tol, maxiter, arrays=SOLVE_ARRAYS, name="solve_lattice"):
     """The checked arguments of a lattice solver (``sce.checks``): g, the ``Lattice``, tol, maxiter,
-    and g|n|⁴ on the grid."""
+    and g|n|⁴ on the grid.  Before the lattice is allocated, the solve's memory estimate
+    (``arrays`` float64 arrays of the padded FFT grid, ``sce.kernel.solve_memory``) must fit in
+    the machine's memory (``sce.checks.check_memory``)."""
     g = check_g(g)
+    nmax = check_nmax(nmax, lattice=True)
+    check_lattice_kind(lattice)
+    check_memory(solve_memory(nmax, arrays), f"{name} at n_max = {nmax}")
     lat = get_lattice(nmax, lattice)
     check_scale(g, lat.nmax)
     n2 = lat.n2.astype(float)

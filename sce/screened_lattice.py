@@ -38,11 +38,16 @@ from .lattice import (LatticeModes, lattice_fields, lattice_problem, lattice_sta
 from .newton import damped_newton
 
 __all__ = [
+    "SCREENED_ARRAYS",
     "ScreenedLatticeSolution",
     "solve_screened_lattice",
     "bubble_lattice",
     "residual_screened_lattice",
 ]
+
+#: Float64 arrays of the padded M×M FFT grid that bound a screened lattice solve's peak memory.
+SCREENED_ARRAYS = 48
+
 
 def _m4(nmax):
     mx, my = difference_grid(nmax)
@@ -143,7 +148,8 @@ def solve_screened_lattice(
     ScreenedLatticeSolution
     """
     t0 = time.perf_counter()
-    g, lat, tol, maxiter, gn4 = lattice_problem(g, nmax, lattice, tol, maxiter)
+    g, lat, tol, maxiter, gn4 = lattice_problem(g, nmax, lattice, tol, maxiter, SCREENED_ARRAYS,
+                                                "solve_screened_lattice")
     nmax, mask = lat.nmax, lat.mask
     K = 4 * nmax + 1
     sym = symmetrize_diff if symmetric else (lambda a: a)

@@ -31,7 +31,7 @@ from .lattice import solve_lattice
 from .physical import MATERIALS, QUANTITIES, Sheet, list_materials, sheet_from_options
 from .screened import solve_screened_continuous, solve_screened_lattice
 
-__all__ = ["SolveResult", "run", "main", "build_parser", "default_n", "DISCRETE_DEFAULT_MAX", "THEORIES"]
+__all__ = ["SolveResult", "run", "plot", "PLOT_LINES", "main", "build_parser", "default_n", "DISCRETE_DEFAULT_MAX", "THEORIES"]
 
 PROG = "sce-solve"
 #: the discrete solve runs by default up to this n_max (n_max = 256 takes tens of seconds)
@@ -365,35 +365,65 @@ def _table(modes, cols, disc_cols, extra):
     return rows
 
 
-def plot(result, path):
-    """Γ/n³ and 1/(2Γ) of a ``run`` result on log axes, with n⁻³ and n⁻⁴ guides, to a PNG file."""
+#: labels of the --plot lines (``plot``): one per drawn quantity, the same in both panels
+PLOT_LINES = {"sce": "SCE continuous", "sce_shell": "SCE discrete shell", "scsa": "SCSA continuous",
+              "scsa_shell": "SCSA discrete shell"}
+
+
+def plot(result, path=None):
+    """Draw what the table of a ``run`` result shows: Γ/n³ (left) and 1/(2Γ) (right) on log axes — the
+    continuous SCE as a curve, the discrete shell values as markers when the discrete solve ran, the
+    SCSA beside them when ``theory`` is "scsa" or "both" (its values at the printed n) — with the
+    √(π/2) line and n⁻³, n⁻⁴ guides.  Line labels are ``PLOT_LINES``.  Saves a PNG to ``path``
+    (if given) and returns the ``matplotlib.figure.Figure``."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
     out, sol = result.data, result.continuous
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    modes = out["modes"]
+    n_tab = np.array([m["n"] for m in modes])
     nm = out["nmax"]
-    top = float(nm) if nm != "inf" else max(m["n"] for m in out["modes"])
-    ng = np.geomspace(min(1.0, min(m["n"] for m in out["modes"])), top, 400)
+    top = float(nm) if nm != "inf" else float(n_tab.max())
+    ng = np.geomspace(min(1.0, float(n_tab.min())), top, 400)
     gg = sol.gamma(ng)
-    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-    ax[0].loglog(ng, gg / ng**3, label="SCE continuous")
+    series = [(PLOT_LINES["sce"], ng, gg, dict(c="C0"))]
+    shell = [m.get("gamma_discrete_shell") for m in modes]
+    on = np.array([v is not None for v in shell])
+    if out.get("discrete") is not None and on.any():
+        series.append((PLOT_LINES["sce_shell"], n_tab[on], np.array([v for v in shell if v is not None]),
+                       dict(c="C0", ls="none", marker="o", ms=4)))
+    if out.get("theory", "sce") != "sce":
+        series.append((PLOT_LINES["scsa"], n_tab, np.array([m["gamma_scsa_continuous"] for m in modes]),
+                       dict(c="C3", marker=".", ms=4)))
+        sshell = [m.get("gamma_scsa_discrete_shell") for m in modes]
+        son = np.array([v is not None for v in sshell])
+        if son.any():
+            series.append((PLOT_LINES["scsa_shell"], n_tab[son], np.array([v for v in sshell if v is not None]),
+                           dict(c="C3", ls="none", marker="s", ms=4, mfc="none")))
+    fig = Figure(figsize=(11, 4.5))
+    ax = fig.subplots(1, 2)
+    for label, x, y, style in series:
+        ax[0].loglog(x, y / x**3, label=label, **style)
+        ax[1].loglog(x, 0.5 / y, label=label, **style)
     ax[0].axhline(math.sqrt(math.pi / 2), ls=":", c="k", label="√(π/2)")
-    ax[0].set_xlabel("n")
     ax[0].set_ylabel("Γ / n³")
-    ax[1].loglog(ng, 0.5 / gg, label="1/(2Γ)")
-    s0 = 0.5 / gg[0]
-    ax[1].loglog(ng, s0 * (ng / ng[0]) ** -3, "--", c="gray", label="∝ n⁻³")
+    ax[1].loglog(ng, 0.5 / gg[0] * (ng / ng[0]) ** -3, "--", c="gray", label="∝ n⁻³")
     ax[1].loglog(ng, 0.5 / gg[-1] * (ng / ng[-1]) ** -4, ":", c="gray", label="∝ n⁻⁴")
-    ax[1].set_xlabel("n")
-    ax[1].set_ylabel("⟨ξ_n ξ_−n⟩")
+    ax[1].set_ylabel("⟨ξ_n ξ_−n⟩ = 1/(2Γ)")
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
     for a in ax:
-        a.legend()
+        a.set_xlabel("n")
+        for axis, lim in ((a.xaxis, a.get_xlim()), (a.yaxis, a.get_ylim())):
+            # plain numbers; minor ticks labelled only on a range of under ~1.5 decades, where they do not crowd
+            axis.set_major_formatter(plain)
+            axis.set_minor_formatter(plain if math.log10(lim[1] / lim[0]) < 1.5 else NullFormatter())
+        a.tick_params(labelsize=8, which="both")
+        a.legend(fontsize=8)
     fig.suptitle(f"g = {out['g']:g}, n_max = {nm}, regime {out['regime']}")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    if path is not None:
+        fig.savefig(path, dpi=110)
+    return fig
 
 
 def _emit(text):

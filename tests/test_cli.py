@@ -215,3 +215,124 @@ def test_huge_nmax_costs_no_more_than_a_small_one():
     assert "Euler–Maclaurin" in out["fit_points"] and dt < 20
     # C n³ + A n⁴ over 1..10⁸ is dominated by the n⁴ tail: A -> g, and C by the heuristic's n_c
     assert out["fit"]["A"] == pytest.approx(0.1, rel=1e-5)
+
+
+def test_discrete_disk_numbers(capsys):
+    """--lattice disk prints the disk lattice's solution, which differs from the box's."""
+    from sce.lattice import solve_lattice
+
+    assert main(["--g", "0.1", "--nmax", "6", "--lattice", "disk", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    disk, box = solve_lattice(0.1, 6, "disk"), solve_lattice(0.1, 6, "box")
+    shell = np.array([m["gamma_discrete_shell"] for m in out["modes"]])
+    axis = np.array([m["gamma_discrete_axis"] for m in out["modes"]])
+    np.testing.assert_allclose(shell, disk.shell, rtol=1e-12)
+    np.testing.assert_allclose(axis, disk.axis, rtol=1e-12)
+    assert np.max(np.abs(shell / box.shell - 1)) > 1e-3 and np.max(np.abs(axis / box.axis - 1)) > 1e-3
+
+
+def test_help_explains_every_option_of_the_parser():
+    from sce.solve import build_parser
+
+    r = run("--help")
+    assert r.returncode == 0 and r.stderr == ""
+    text = " ".join(r.stdout.split())
+    actions = [a for a in build_parser()._actions if a.option_strings]
+    assert len(actions) >= 19
+    for a in actions:
+        assert a.help and len(a.help.split()) >= 2, a.option_strings
+        for opt in a.option_strings:
+            assert opt in r.stdout, opt
+        # the help text (argparse's %-expansion aside) is printed
+        assert " ".join(a.help.split()[:3]) in text or "%(" in a.help, a.option_strings
+
+
+def test_discrete_above_the_default_limit():
+    """--discrete runs the lattice solve for n_max > 256 (skipped by default)."""
+    from sce.solve import DISCRETE_DEFAULT_MAX
+    from sce.lattice import solve_lattice
+
+    nmax = DISCRETE_DEFAULT_MAX + 1
+    r = run("--g", "10", "--nmax", str(nmax), "--discrete", "--n", f"1,2,{nmax}", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    ls = solve_lattice(10.0, nmax, "box")
+    assert out["discrete"]["residual"] <= 1e-12 and out["lattice"] == "box"
+    for m in out["modes"]:
+        assert m["gamma_discrete_shell"] == pytest.approx(float(ls.shell[int(m["n"]) - 1]), rel=1e-10)
+
+
+def test_theory_scsa_numbers(capsys):
+    """--theory scsa prints the screened theory's values: the continuum solve and the lattice solve."""
+    from sce.screened import solve_screened_continuous, solve_screened_lattice
+
+    assert main(["--g", "0.5", "--nmax", "4", "--theory", "scsa", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    lat = solve_screened_lattice(0.5, 4, "box")
+    cont = solve_screened_continuous(0.5, 4, n_range=(1.0, 4.0))
+    for m in out["modes"]:
+        k = int(m["n"])
+        assert m["gamma_scsa_continuous"] == pytest.approx(float(cont.gamma(m["n"])), rel=1e-12)
+        assert m["gamma_scsa_discrete_shell"] == pytest.approx(float(lat.shell[k - 1]), rel=1e-10)
+    assert main(["--g", "0.5", "--nmax", "4", "--theory", "scsa"]) == 0
+    rows = [l.split() for l in capsys.readouterr().out.splitlines() if not l.startswith("#")]
+    assert rows[0][:3] == ["n", "SCSA_cont", "1/(2Gamma)"]
+    for row, m in zip(rows[1:], out["modes"]):
+        assert float(row[1]) == pytest.approx(m["gamma_scsa_continuous"], rel=1e-9)
+        assert float(row[3]) == pytest.approx(m["gamma_scsa_discrete_shell"], rel=1e-9)
+
+
+def test_alpha_rate_columns(capsys):
+    """With --alpha the table and the JSON carry the decay rate Γ_n/τ̄ in 1/s, τ̄ = α L³/((2π)² √(2 k_B T E h))
+    (eq:t scaling), here from the formula with k_B = 1.380649e-23 J/K."""
+    si = dict(E="1e9", h="1e-6", kappa="3e-12", T="300", L="1e-3", a="1e-5", alpha="2.0")
+    argv = [x for k, v in si.items() for x in (f"--{k}", v)] + ["--n", "1,5,50"]
+    assert main(argv + ["--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    tau = 2.0 * 1e-3**3 / ((2 * math.pi) ** 2 * math.sqrt(2 * 1.380649e-23 * 300 * 1e9 * 1e-6))
+    gam = np.array([m["gamma_continuous"] for m in out["modes"]])
+    rates = out["physical"]["outputs"]["decay_rate"]
+    assert rates["unit"] == "1/s"
+    np.testing.assert_allclose(rates["values"], gam / tau, rtol=1e-12)
+    assert main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    head = [l for l in lines if not l.startswith("#")][0]
+    assert head.endswith("rate [1/s]")
+    rows = [l.split() for l in lines if not l.startswith("#")][1:]
+    np.testing.assert_allclose([float(r[-1]) for r in rows], gam / tau, rtol=1e-6)
+
+
+def test_version_matches_the_package_and_pyproject():
+    import pathlib
+    import tomllib
+
+    import sce
+
+    r = run("--version")
+    assert r.returncode == 0
+    meta = tomllib.loads((pathlib.Path(__file__).parents[1] / "pyproject.toml").read_text())
+    assert r.stdout.strip() == f"sce-solve {sce.__version__}" and sce.__version__ == meta["project"]["version"]
+
+
+def test_readme_example_table_is_what_the_cli_prints():
+    """README.md's "What `python -m sce.solve` prints" block: every row it shows is printed digit for
+    digit (a row cut with '...' up to the cut), every header line too (wall time aside)."""
+    import pathlib
+    import re
+
+    readme = (pathlib.Path(__file__).parents[1] / "README.md").read_text()
+    block = readme.split("## What `python -m sce.solve` prints", 1)[1].split("```text", 1)[1].split("```", 1)[0]
+    lines = block.strip().splitlines()
+    assert lines[0].startswith("$ python -m sce.solve ")
+    r = run(*lines[0].split()[4:])
+    assert r.returncode == 0, r.stderr
+    printed = r.stdout.splitlines()
+    wall = lambda l: re.sub(r"\d+\.\d+ s\b", "T s", l)
+    heads = [l for l in lines[1:] if l.startswith("#")]
+    assert heads and [wall(l) for l in heads] == [wall(l) for l in printed if l.startswith("#")]
+    table = {l.split()[0]: l.split() for l in printed if not l.startswith("#")}
+    shown = [l.split() for l in lines[1:] if not l.startswith("#") and l.strip() != "..."]
+    assert len(shown) >= 5
+    for row in shown:
+        cut = row.index("...") if "..." in row else len(row)
+        assert row[:cut] == table[row[0]][:cut], row[0]

@@ -136,9 +136,12 @@ def test_nonconvergence_raises():
     assert e.value.residual > 1e-12 and e.value.iterations == 1
 
 
-def test_g_zero_and_output(rng):
+@pytest.mark.parametrize("g", [0.0, 0.3])
+def test_solution_fields_and_shells(g):
+    """The solution's fields, and its shells recomputed by a plain loop over the modes (with g > 0
+    the box corners beyond n_max test the continuous guess's extension g(|n|⁴ − n_max⁴))."""
     nmax = 6
-    sol = solve_lattice(0.0, nmax, "box")
+    sol = solve_lattice(g, nmax, "box")
     assert isinstance(sol, LatticeSolution) and sol.iterations >= 1
     lat = get_lattice(nmax, "box")
     assert np.isnan(sol.values[nmax, nmax]) and np.all(np.isfinite(sol.values[lat.mask]))
@@ -152,14 +155,14 @@ def test_g_zero_and_output(rng):
         with pytest.raises(ValueError):
             sol.gamma(*bad)
     # shells recomputed by a plain loop over modes
-    cont = solve_continuous(0.0, nmax)
+    cont = solve_continuous(g, nmax)
     kmax = int(round(math.sqrt(2) * nmax))
     acc = {k: [] for k in range(1, kmax + 1)}
     for x in range(-nmax, nmax + 1):
         for y in range(-nmax, nmax + 1):
             if (x, y) != (0, 0):
                 r = math.hypot(x, y)
-                gc = cont.gamma(min(r, nmax)) + 0.0 * (r**4 - min(r, nmax) ** 4)
+                gc = cont.gamma(min(r, nmax)) + g * (r**4 - min(r, nmax) ** 4)
                 acc[round(r)].append((sol.gamma(x, y), gc))
     for k in range(1, nmax + 1):
         gs = np.array(acc[k])
@@ -201,3 +204,48 @@ def test_discrete_near_continuous_at_large_n():
 def test_bad_input(kw):
     with pytest.raises(ValueError):
         solve_lattice(**kw)
+
+
+def test_memory_guard_stops_before_allocating(monkeypatch):
+    """A lattice solve whose estimate (float64 arrays of the padded FFT grid) exceeds the machine's
+    memory is refused with the estimate quoted, before any lattice is built."""
+    import tracemalloc
+
+    from sce import checks
+    from sce.kernel import fft_side, solve_memory
+    from sce.lattice import SOLVE_ARRAYS
+    from sce.screened import solve_screened_lattice
+    from sce.screened_lattice import SCREENED_ARRAYS
+
+    assert solve_memory(4096, SOLVE_ARRAYS) == 8 * SOLVE_ARRAYS * fft_side(4096) ** 2 > 30 * 2**30
+    assert fft_side(4096) >= 4 * 4096 + 2 and fft_side(8) == get_lattice(8, "box").M
+    tracemalloc.start()
+    for solve in (solve_lattice, solve_screened_lattice):
+        with pytest.raises(ValueError, match=r"n_max = 40000 needs about \d+(\.\d+)? GiB .*padded FFT grid"):
+            solve(0.1, 40000)  # ~ 0.8 TB: more than any machine
+    assert tracemalloc.get_traced_memory()[1] < 2**20  # refused before a lattice array existed
+    tracemalloc.stop()
+    # on a machine of 1 GiB n_max = 4096 does not fit (tens of GiB), a small lattice still does
+    monkeypatch.setattr(checks, "machine_memory", lambda: 2**30)
+    for solve, arrays in ((solve_lattice, SOLVE_ARRAYS), (solve_screened_lattice, SCREENED_ARRAYS)):
+        est = solve_memory(4096, arrays) / 2**30
+        with pytest.raises(ValueError, match=f"about {est:.1f} GiB.*than this machine's 1.0 GiB"):
+            solve(0.1, 4096, "disk")
+    assert solve_lattice(0.1, 8).residual <= 1e-12
+
+
+def test_memory_estimate_bounds_the_peak():
+    """The estimate is an upper bound of the traced peak of a solve, and not a loose one (within 2x)."""
+    import tracemalloc
+
+    from sce.kernel import solve_memory
+    from sce.lattice import SOLVE_ARRAYS
+
+    nmax = 47  # an n_max no other test uses: its kernel transforms are not cached yet
+    cont = solve_continuous(0.1, nmax)
+    tracemalloc.start()
+    solve_lattice(0.1, nmax, "box", continuous=cont)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    est = solve_memory(nmax, SOLVE_ARRAYS)
+    assert est / 2 < peak < est

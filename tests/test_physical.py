@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from sce import physical as ph
+from sce.continuous import solve_continuous
 from sce.physical import make_sheet
 
 
@@ -193,11 +194,10 @@ def test_sce_solution_vs_linear_closed_forms():
     against the paper's dimensional linear forms. Their first-order correction 3π/(8g²n²) is
     7e-4 at n = 1; what remains is the O(1/g⁴) term and the cutoff term of eq:lin stat 2 pt w
     cutoff, both < 1e-5 here, so a wrong correction term (by > 1.5%) or conversion fails."""
-    continuous = pytest.importorskip("sce.continuous")
     s = make_sheet(E=1e9, h=1e-6, kappa=3e-12, T=300, L=1e-3, a=1e-5, alpha=2.0)
     assert s.nmax == 50 and s.g == pytest.approx(41.149, rel=1e-4)
     n = np.array([1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 50.0])
-    gamma = continuous.solve_continuous(s.g, s.nmax).gamma(n)
+    gamma = solve_continuous(s.g, s.nmax).gamma(n)
     first_order = 3 * np.pi / (8 * s.g**2 * n**2)
     assert first_order[0] > 6e-4
     np.testing.assert_allclose(s.xi2(gamma), s.xi2_linear(n), rtol=1e-5)

@@ -216,13 +216,11 @@ def test_bubble_by_independent_quadrature(sol8, p):
 
 def test_bubble_at_the_edge(sol8):
     """Within d_min of 2 n_max (beyond the last node) P comes from ln(P/ε^{7/2}) extrapolated to
-    the edge: against the quadrature of P's equation at those p, and P(2 n_max) = 0."""
-    d = sol8.disc
-    b = np.zeros(d.nr)
-    b[:d.ny] = np.exp(-sol8.ly[:d.ny])
+    the edge: against the independent nested quadrature of P's equation at those p, and P(2 n_max) = 0."""
+    ref = _Ref(sol8)
     p = 16 * (1 - np.array([3e-6, 1e-6, 1e-7]) / 2)
-    direct = d.bubble_direct(p / 8, b) * p**4
-    assert np.max(np.abs(sol8.bubble(p) / direct - 1)) < 5e-9
+    quad_p = np.array([ref.bubble(x) for x in p])
+    assert np.max(np.abs(sol8.bubble(p) / quad_p - 1)) < 5e-9
     assert sol8.bubble(16.0) == 0.0 and sol8.bubble_full(20.0) == 0.0
 
 
