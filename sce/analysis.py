@@ -109,10 +109,15 @@ def fit_integers(gamma, N, exact_max=EXACT_FIT_MAX):
     if N <= exact_max:
         n = np.arange(1, N + 1, dtype=float)
         return fit_cubic_quartic(n, gamma(n))
-    S = {p: _integer_sum(lambda n, p=p: n**p / gamma(n) ** 2, N) for p in (6, 7, 8)}
-    T = {p: _integer_sum(lambda n, p=p: n**p / gamma(n), N) for p in (3, 4)}
+    # the fit of Γ/c is (C/c, A/c); c, a power of 2 (so the scaling is exact), near Γ(N)/N⁴ keeps every
+    # n^p/Γ² of the normal equations a normal float64 for any g
+    c = 2.0 ** round(math.log2(float(gamma(np.array([float(N)]))[0]) / float(N) ** 4))
+    gs = lambda n: gamma(n) / c
+    S = {p: _integer_sum(lambda n, p=p: n**p / gs(n) ** 2, N) for p in (6, 7, 8)}
+    T = {p: _integer_sum(lambda n, p=p: n**p / gs(n), N) for p in (3, 4)}
     C, A = np.linalg.solve([[S[6], S[7]], [S[7], S[8]]], [T[3], T[4]])
-    rel2 = _integer_sum(lambda n: ((C * n**3 + A * n**4 - gamma(n)) / gamma(n)) ** 2, N)
+    rel2 = _integer_sum(lambda n: ((C * n**3 + A * n**4 - gs(n)) / gs(n)) ** 2, N)
+    C, A = C * c, A * c
     return Fit(float(C), float(A), crossover(C, A), math.sqrt(max(rel2, 0.0) / N), np.array([1.0, float(N)]))
 
 

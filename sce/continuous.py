@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .checks import check_g, check_nmax, check_scale, check_tol
+from .checks import check_g, check_nmax, check_no_cutoff_scale, check_scale, check_tol
 from .errors import ConvergenceError
 from .solution import Solution
 
@@ -389,8 +389,19 @@ class ContinuousSolution(Solution):
         if math.isfinite(self.nmax):
             if np.any(n > self.nmax * (1 + 1e-12)):
                 raise ValueError(f"n must not exceed n_max = {self.nmax:g}")
-            return np.log(np.minimum(n, self.nmax) / self.nmax)
-        return np.log(n * self.g) if self.g > 0 else np.log(n)
+            n = np.minimum(n, self.nmax)
+            ratio, log_ref = n / self.nmax, math.log(self.nmax)
+        elif self.g > 0:
+            ratio, log_ref = n * self.g, -math.log(self.g)
+        else:
+            return np.log(n)
+        # a ratio below the normal range (n far below the reference scale) loses digits or is 0:
+        # there ln n − ln n_ref
+        tiny = ratio < np.finfo(float).tiny
+        if np.any(tiny):
+            with np.errstate(divide="ignore"):
+                return np.where(tiny, np.log(n) - log_ref, np.log(ratio))
+        return np.log(ratio)
 
     def _y_dy(self, n):
         """y = Γ/n³ and dy/d ln n."""
@@ -437,6 +448,8 @@ def _check_g_nmax(g, nmax):
     g, nmax = check_g(g), float(check_nmax(nmax))
     if math.isfinite(nmax):
         check_scale(g, nmax)
+    else:
+        check_no_cutoff_scale(g)
     return g, nmax
 
 

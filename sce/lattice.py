@@ -31,7 +31,8 @@ from .newton import damped_newton, gmres
 from .solution import Solution
 
 __all__ = ["SOLVE_ARRAYS", "LatticeSolution", "LatticeModes", "solve_lattice", "residual_lattice", "continuous_guess",
-           "lattice_problem", "lattice_start", "lattice_fields", "masked_newton_step", "relative_update"]
+           "lattice_problem", "lattice_start", "lattice_fields", "masked_newton_step", "relative_update",
+           "geometric_mean_step"]
 
 
 def continuous_guess(g, lat, continuous=None):
@@ -204,6 +205,14 @@ def masked_newton_step(lat, sym, jacobian, restart, max_krylov):
     return step
 
 
+def geometric_mean_step(gam, r):
+    """The rescue iteration of a lattice solve (``sce.newton.damped_newton``): Γ -> √(Γ·rhs), where
+    rhs = Γ(1 − r) is the equation's right-hand side at Γ (r the relative residual, zero off the
+    lattice).  The right-hand side decreases as Γ grows, so the geometric mean contracts toward the
+    solution."""
+    return gam * np.sqrt(1.0 - r)
+
+
 def relative_update(gam, step, dv):
     """The trial Γ(1 + step·v) of a Newton step in the relative variable v = δΓ/Γ."""
     return gam * (1.0 + step * dv)
@@ -287,7 +296,7 @@ def solve_lattice(
     res = damped_newton(
         residual_fn, gam, masked_newton_step(lat, sym, jacobian, restart, max_krylov),
         tol=tol, maxiter=maxiter, update=relative_update, admissible=lambda trial: bool(np.all(trial[mask] > 0)),
-        max_stall=4, name=f"solve_lattice(g={g:g}, nmax={nmax}, lattice={lat.kind!r})")
+        max_stall=4, name=f"solve_lattice(g={g:g}, nmax={nmax}, lattice={lat.kind!r})", rescue=geometric_mean_step)
     gcont = np.where(mask, gcont, np.nan)
     fields, st = lattice_fields(res.x, lat, gcont)
     return LatticeSolution(

@@ -10,6 +10,11 @@ correction.  One Newton step is
 2. a backtracking line search on the max norm: steps 1, ½, ¼, … >= ``min_step``; the first
    admissible trial whose residual is smaller than the current one is taken.
 
+Far from the solution the Newton correction need not reduce the max norm at any step length; then,
+if the solver gives a ``rescue`` iteration (a contraction toward the solution, e.g. the geometric
+mean of Γ and the equation's right-hand side), up to ``RESCUE_STEPS`` of its steps are taken, until
+the residual has dropped tenfold, and Newton resumes (at most ``MAX_RESCUES`` times per solve).
+
 The iteration stops when the residual is <= ``tol``; it fails — ``ConvergenceError`` with
 ``.residual`` and ``.iterations`` — when ``maxiter`` steps do not reach ``tol``, when no step of
 the line search reduces the residual, or (``max_stall``) after that many consecutive steps that
@@ -29,7 +34,11 @@ import numpy as np
 
 from .errors import ConvergenceError
 
-__all__ = ["NewtonResult", "damped_newton", "forcing_term", "gmres"]
+__all__ = ["NewtonResult", "damped_newton", "forcing_term", "gmres", "RESCUE_STEPS", "MAX_RESCUES"]
+
+#: steps of a solver's rescue iteration per rescue, and rescues per solve (module docstring)
+RESCUE_STEPS = 100
+MAX_RESCUES = 3
 
 
 def forcing_term(tol, res):
@@ -115,6 +124,7 @@ def damped_newton(
     admissible: Callable | None = None,
     max_stall: int | None = None,
     min_step: float = 1e-3,
+    rescue: Callable | None = None,
 ) -> NewtonResult:
     """Damped Newton iteration for F(x) = 0 (module docstring).
 
@@ -131,10 +141,12 @@ def damped_newton(
     admissible : trial -> bool; inadmissible trials (e.g. a Γ <= 0) are not evaluated.
     max_stall : stop after this many consecutive steps that do not halve the residual (None: never).
     min_step : smallest line-search step.
+    rescue : (x, r) -> the next iterate of a contraction toward the solution, used when no line-search
+        step reduces the residual (module docstring); None: fail there.
     """
     x = x0
     r, res, state = residual_fn(x)
-    it = n_lin = stall = 0
+    it = n_lin = stall = rescues = 0
     msg = ""
     while res > tol and it < maxiter:
         it += 1
@@ -150,6 +162,16 @@ def damped_newton(
                     found = True
                     break
             step *= 0.5
+        if not found and rescue is not None and rescues < MAX_RESCUES:
+            rescues += 1
+            target = 0.1 * res
+            for _ in range(RESCUE_STEPS):
+                x = rescue(x, r)
+                r, res, state = residual_fn(x)
+                if res <= target:
+                    break
+            stall = 0
+            continue
         if not found:
             msg = "no damped Newton step reduces the residual" if seen else "no damped Newton step is admissible"
             break

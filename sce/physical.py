@@ -468,10 +468,20 @@ def make_sheet(material: str | None = None, *, E=None, h=None, nu=None, kappa=No
     else:
         raise ValueError("missing --a (lattice spacing, m) or --nmax: n_max = floor(L/(2a)) needs one")
 
-    g = float(g_from_kappa(vals["kappa"], vals["E"], vals["h"], vals["T"], vals["L"]))
-    return Sheet(E=vals["E"], h=vals["h"], nu=vals.get("nu"), kappa=vals["kappa"], T=vals["T"],
-                 L=vals["L"], a=vals.get("a"), alpha=vals.get("alpha"), nmax=n, g=g,
-                 material=mat.name if mat else None, sources=sources)
+    try:
+        with np.errstate(all="ignore"):  # an extreme value is reported below, not warned about
+            g = float(g_from_kappa(vals["kappa"], vals["E"], vals["h"], vals["T"], vals["L"]))
+            sheet = Sheet(E=vals["E"], h=vals["h"], nu=vals.get("nu"), kappa=vals["kappa"], T=vals["T"],
+                          L=vals["L"], a=vals.get("a"), alpha=vals.get("alpha"), nmax=n, g=g,
+                          material=mat.name if mat else None, sources=sources)
+            scales = {"g": g, "the length scale l_xi": sheet.xi_length, "the time scale tau_bar": sheet.time_bar}
+    except (OverflowError, ZeroDivisionError):
+        scales = {"a scale": math.inf}
+    for name, v in scales.items():  # the SI values multiply to these: each must be a normal positive float64
+        if v is not None and not (math.isfinite(v) and v >= np.finfo(float).tiny):
+            raise ValueError(f"these SI values give {name} = {v:g}, outside float64's normal range: "
+                             f"check their magnitudes and units")
+    return sheet
 
 
 # ----------------------------------------------------------------------------------------------

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import expit
 
-from .checks import check_g, check_nmax, check_scale
+from .checks import check_g, check_nmax, check_no_cutoff_scale, check_scale
 from .solution import Solution
 
 __all__ = ["ETA_SCSA", "ScreenedContinuousSolution", "check_screened_problem"]
@@ -48,6 +48,8 @@ def check_screened_problem(g, nmax):
     nmax = float(check_nmax(nmax))
     if math.isfinite(nmax):
         check_scale(g, nmax)
+    else:
+        check_no_cutoff_scale(g)
     if math.isinf(nmax) and g == 0:
         raise ValueError("g = 0 with nmax = inf has no screened solution (the bubble diverges "
                          "logarithmically in the UV); give g > 0 or a finite nmax")

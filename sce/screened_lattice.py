@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .kernel import Cross4, difference_grid, get_lattice, kernel_fft, lattice_sum
-from .lattice import (LatticeModes, lattice_fields, lattice_problem, lattice_start, masked_newton_step,
-                      relative_update, solve_lattice)
+from .lattice import (LatticeModes, geometric_mean_step, lattice_fields, lattice_problem, lattice_start,
+                      masked_newton_step, relative_update, solve_lattice)
 from .newton import damped_newton
 
 __all__ = [
@@ -180,7 +180,7 @@ def solve_screened_lattice(
     res = damped_newton(
         residual_fn, gam, masked_newton_step(lat, sym, jacobian, restart, max_krylov),
         tol=tol, maxiter=maxiter, update=relative_update, admissible=lambda trial: bool(np.all(trial[mask] > 0)),
-        name=f"solve_screened_lattice(g={g:g}, nmax={nmax}, lattice={lat.kind!r})")
+        name=f"solve_screened_lattice(g={g:g}, nmax={nmax}, lattice={lat.kind!r})", rescue=geometric_mean_step)
     P = res.state[2].copy()
     fields, _ = lattice_fields(res.x, lat)
     mx, my = difference_grid(nmax)

@@ -31,11 +31,14 @@ from .lattice import solve_lattice
 from .physical import MATERIALS, QUANTITIES, Sheet, list_materials, sheet_from_options
 from .screened import solve_screened_continuous, solve_screened_lattice
 
-__all__ = ["SolveResult", "run", "plot", "PLOT_LINES", "main", "build_parser", "default_n", "DISCRETE_DEFAULT_MAX", "THEORIES"]
+__all__ = ["SolveResult", "run", "plot", "PLOT_LINES", "main", "build_parser", "default_n", "DISCRETE_DEFAULT_MAX",
+           "MIN_N", "THEORIES"]
 
 PROG = "sce-solve"
 #: the discrete solve runs by default up to this n_max (n_max = 256 takes tens of seconds)
 DISCRETE_DEFAULT_MAX = 256
+#: the smallest n printed: Γ(n) ≈ √(π/2) n³ and 1/(2Γ) stay normal float64 numbers
+MIN_N = 1e-100
 #: --theory: the paper's SCE, the screened theory (SCSA), or both side by side
 THEORIES = ("sce", "scsa", "both")
 
@@ -112,7 +115,8 @@ def build_parser():
                         "paper; see sce.screened); 'both': side by side. The SCSA continuum solve takes ~10 s")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--plot", metavar="FILE.png",
-                   help="draw Γ/n³ and the structure factor 1/(2Γ) on log axes with n^-3 and n^-4 guides")
+                   help="draw Γ/n³ and the structure factor 1/(2Γ) on log axes: the continuous SCE, the discrete "
+                        "shell values when the discrete solve runs, the SCSA with --theory scsa|both; n^-3 and n^-4 guides")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     grp = p.add_argument_group("physical units (SI; set g and nmax from a material)")
     grp.add_argument("--material", metavar="NAME", default=None,
@@ -190,6 +194,9 @@ def run(g=None, nmax=None, *, n=None, lattice="box", discrete=None, theory="sce"
         n = [float(v) for v in np.atleast_1d(np.asarray(n, dtype=float))]
         if not n or not all(math.isfinite(v) and v > 0 for v in n):
             raise ValueError("every n must be positive and finite")
+    if min(n) < MIN_N:
+        raise ValueError(f"every n must be >= {MIN_N:g} (below it Γ ≈ √(π/2) n³ is not a normal float64), "
+                         f"got {min(n):g}")
     if math.isfinite(nmax) and max(n) > nmax:
         raise ValueError(f"--n values must not exceed n_max = {nmax}, got {max(n):g}")
     if not math.isfinite(nmax):

@@ -44,7 +44,9 @@ def test_kind_tol_maxiter():
 
 
 def test_scale():
-    check_scale(0.0, 1e200)
+    check_scale(0.0, 1e100)  # g = 0: Γ(n_max) ~ n_max³ bounds n_max
+    with pytest.raises(ValueError, match="n_max\\^3 = 1e\\+101\\^3 is too large: the largest representable is 1e"):
+        check_scale(0.0, 1e101)
     check_scale(MAX_G_NMAX4 / 20**4 * (1 - 1e-12), 20)
     with pytest.raises(ValueError, match="largest representable is 1e"):
         check_scale(MAX_G_NMAX4 / 20**4 * 1.01, 20)

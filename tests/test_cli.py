@@ -336,3 +336,42 @@ def test_readme_example_table_is_what_the_cli_prints():
     for row in shown:
         cut = row.index("...") if "..." in row else len(row)
         assert row[:cut] == table[row[0]][:cut], row[0]
+
+
+def _lines(fig):
+    """{(panel, label): (x, y)} of a figure's labelled lines."""
+    return {(i, l.get_label()): (np.asarray(l.get_xdata(), float), np.asarray(l.get_ydata(), float))
+            for i, ax in enumerate(fig.axes) for l in ax.get_lines()}
+
+
+def test_plot_draws_what_the_table_shows(tmp_path):
+    """The plotted lines, read back from the Figure, are the JSON numbers: the SCE curve, the discrete
+    shell values, and with --theory both the SCSA's continuum and shell values."""
+    from sce import solve as cli
+
+    res = cli.run(g=0.5, nmax=4, theory="both")
+    fig = cli.plot(res, tmp_path / "p.png")
+    assert (tmp_path / "p.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    lines = _lines(fig)
+    modes = res.data["modes"]
+    n = np.array([m["n"] for m in modes])
+    for key, label in (("gamma_discrete_shell", "sce_shell"), ("gamma_scsa_continuous", "scsa"),
+                       ("gamma_scsa_discrete_shell", "scsa_shell")):
+        gam = np.array([m[key] for m in modes])
+        x0, y0 = lines[(0, cli.PLOT_LINES[label])]
+        x1, y1 = lines[(1, cli.PLOT_LINES[label])]
+        np.testing.assert_array_equal(x0, n)
+        np.testing.assert_allclose(y0, gam / n**3, rtol=1e-15)
+        np.testing.assert_allclose(y1, 0.5 / gam, rtol=1e-15)
+    x, y = lines[(0, cli.PLOT_LINES["sce"])]
+    assert x[0] == 1 and x[-1] == 4
+    np.testing.assert_allclose(y * x**3, solve_continuous(0.5, 4).gamma(x), rtol=1e-14)
+    # the curve passes through the table's continuous values
+    np.testing.assert_allclose(np.interp(n, x, y * x**3), [m["gamma_continuous"] for m in modes], rtol=1e-3)
+    # the SCE alone: no SCSA lines; without the discrete solve no shell markers
+    labels = {k[1] for k in _lines(cli.plot(cli.run(g=0.5, nmax=4, discrete=False)))}
+    assert cli.PLOT_LINES["sce"] in labels and not labels & {cli.PLOT_LINES[k] for k in ("sce_shell", "scsa", "scsa_shell")}
+    # tick labels are plain numbers
+    fig.canvas.draw()
+    ticks = [t.get_text() for ax in fig.axes for t in ax.get_xticklabels() + ax.get_yticklabels() if t.get_text()]
+    assert ticks and all("$" not in t and "10^" not in t for t in ticks)
