@@ -115,8 +115,9 @@ def build_parser():
                         "paper; see sce.screened); 'both': side by side. The SCSA continuum solve takes ~10 s")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--plot", metavar="FILE.png",
-                   help="draw Γ/n³ and the structure factor 1/(2Γ) on log axes: the continuous SCE, the discrete "
-                        "shell values when the discrete solve runs, the SCSA with --theory scsa|both; n^-3 and n^-4 guides")
+                   help="draw Γ/n³ and the structure factor 1/(2Γ) on log axes: the continuous SCE, the "
+                        "discrete shell values when the discrete solve runs, the SCSA with --theory scsa|both; "
+                        "n^-3 and n^-4 guides")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     grp = p.add_argument_group("physical units (SI; set g and nmax from a material)")
     grp.add_argument("--material", metavar="NAME", default=None,

@@ -370,7 +370,8 @@ def test_plot_draws_what_the_table_shows(tmp_path):
     np.testing.assert_allclose(np.interp(n, x, y * x**3), [m["gamma_continuous"] for m in modes], rtol=1e-3)
     # the SCE alone: no SCSA lines; without the discrete solve no shell markers
     labels = {k[1] for k in _lines(cli.plot(cli.run(g=0.5, nmax=4, discrete=False)))}
-    assert cli.PLOT_LINES["sce"] in labels and not labels & {cli.PLOT_LINES[k] for k in ("sce_shell", "scsa", "scsa_shell")}
+    others = {cli.PLOT_LINES[k] for k in ("sce_shell", "scsa", "scsa_shell")}
+    assert cli.PLOT_LINES["sce"] in labels and not labels & others
     # tick labels are plain numbers
     fig.canvas.draw()
     ticks = [t.get_text() for ax in fig.axes for t in ax.get_xticklabels() + ax.get_yticklabels() if t.get_text()]

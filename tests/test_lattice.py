@@ -249,3 +249,17 @@ def test_memory_estimate_bounds_the_peak():
     tracemalloc.stop()
     est = solve_memory(nmax, SOLVE_ARRAYS)
     assert est / 2 < peak < est
+
+
+@pytest.mark.parametrize("g", [0.05, 0.1, 0.3])
+def test_box_nmax_1_against_its_two_equations(g):
+    """Box n_max = 1: two unknowns, Γ_a at (1,0) and Γ_c at (1,1), with (summing eq:disc integ eq by hand)
+    Γ_a = g + 1/(4Γ_a) + 1.04/Γ_c and Γ_c = 4g + 1.04/Γ_a + 1/Γ_c.  At g = 0.1 no Newton step from the
+    continuous start lowers the max norm: the solve needs its rescue iteration."""
+    from scipy.optimize import brentq
+
+    # Γ_c from the second equation given Γ_a (a quadratic), then Γ_a by bracketing the first
+    gc = lambda a: 0.5 * ((4 * g + 1.04 / a) + math.sqrt((4 * g + 1.04 / a) ** 2 + 4))
+    a = brentq(lambda a: a - g - 1 / (4 * a) - 1.04 / gc(a), 1e-3, 10, xtol=1e-15, rtol=1e-15)
+    sol = solve_lattice(g, 1, "box")
+    assert sol.gamma(1, 0) == pytest.approx(a, rel=1e-12) and sol.gamma(1, 1) == pytest.approx(gc(a), rel=1e-12)

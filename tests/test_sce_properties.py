@@ -81,11 +81,11 @@ def integral_rhs(gamma, g, nmax, n):
 
         g n + (3π/8) [ ∫₀^∞ e^{-3u} / y(n e^{-u}) du + ∫₀^{ln(n_max/n)} e^{-u} / y(n e^{u}) du ],
 
-    y(k) = Γ(k)/k³ (which keeps every factor a normal number).  Below k0 = max(n e^{-80}, 1e-90) y is
-    √(π/2); for n_max = ∞ the tail beyond K = 1e10 n is the local power law Γ ∝ k^p, p from
-    Γ(K/2) and Γ(K).  Compare with y(n)."""
+    y(k) = Γ(k)/k³ (which keeps every factor a normal number).  Below k0 = max(n e^{-80}, 1e-102) (k0³
+    still a normal float64) y is √(π/2); for n_max = ∞ the tail beyond K = 1e10 n is the local power law
+    Γ ∝ k^p, p from Γ(K/2) and Γ(K).  Compare with y(n)."""
     y = lambda k: gamma(k) / k**3
-    u_lo = min(80.0, math.log(n / 1e-90))
+    u_lo = max(0.0, min(80.0, math.log(n / 1e-102)))
     lo = _quad_log(lambda u: math.exp(-3 * u) / y(n * math.exp(-u)), 0, u_lo) + math.exp(-3 * u_lo) / (3 * Y_STAR)
     top = nmax
     tail = 0.0
@@ -267,6 +267,7 @@ def prop_run(g, nmax, n, lattice):
        st.lists(N_ITEM, min_size=1, max_size=6), st.sampled_from(["box", "disk"]))
 @example(0.1, 20, [5e-324], "box")  # Γ(n) underflows to 0 below n = 1e-100: refused
 @example(1e-300, math.inf, [1.0], "box")
+@example(0.0, 1, [1e-100], "box")  # the smallest n allowed
 def test_run_property(g, nmax, n, lattice):
     prop_run(g, nmax, n, lattice)
 
