@@ -668,7 +668,10 @@ def solve_cutoff(g, nmax, n_lo, n_hi, *, h, interp_order, tol, s, n_ang, screene
     la = np.full(nr, np.nan)
     la[disc.I1:disc.I2] = lq[disc.I1:disc.I2] - 3.5 * np.log1p(-disc.x[disc.I1:disc.I2] ** 2 / 4)
     kx = [int(np.argmin(np.abs(np.log(disc.F1 / d_)))) for d_ in (1e-3, 5e-4, 2.5e-4)]
-    la[disc.I2] = float(_lag_nodes(np.zeros(1), disc.F1[kx])[0] @ la[disc.o1 + np.array(kx)]) if screened else -np.inf
+    edge = la[disc.o1 + np.array(kx)]
+    # a bubble that underflows to 0 there (huge g: P ~ 1/Γ²) has ln P = −∞, and so has its edge value
+    ok = screened and bool(np.all(np.isfinite(edge)))
+    la[disc.I2] = float(_lag_nodes(np.zeros(1), disc.F1[kx])[0] @ edge) if ok else -np.inf
     n_nodes = xy * nmax
     vals = np.exp(u) * n_nodes**3
     bub = Q[:ny] * n_nodes**4

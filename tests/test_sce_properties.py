@@ -230,6 +230,16 @@ def test_solve_screened_continuous_property(g, nmax, screened):
         np.testing.assert_allclose(s.gamma(n), sce, rtol=5e-7)
 
 
+def test_solve_screened_continuous_at_huge_g():
+    """g = 1e290: the bubble P ~ 1/Γ² underflows to 0 near 2 n_max; no warning, and Γ = g n⁴ (1 + O(g⁻²))
+    to the coarse grid's accuracy."""
+    n = np.array([1.0, 2.0])
+    with no_warnings():
+        s = solve_screened_continuous(1e290, 2, n_range=(1.0, 2.0), h=0.2, n_ang=32)
+    assert s.residual <= 1e-10
+    np.testing.assert_allclose(s.gamma(n), 1e290 * n**4, rtol=1e-8)
+
+
 @pytest.mark.slow
 def test_solve_screened_continuous_default_grid_rechecks():
     """The default grid: without screening eq:cont integ eq to 1e-8."""
@@ -427,6 +437,7 @@ def test_cli_physical_property(argv):
 @settings(max_examples=6, deadline=None)
 @given(st.sampled_from(["scsa", "both"]), st.sampled_from(["0.5", "1e6", "0", "1e-300"]),
        st.sampled_from(["1", "2", "3", "inf"]))
+@example("scsa", "1e290", "2")  # the bubble underflows to 0: its edge extrapolation is −∞, not NaN
 def test_cli_theory_property(theory, g, nmax):
     check_cli(["--g", g, "--nmax", nmax, "--theory", theory, "--json"])
 
