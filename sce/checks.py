@@ -38,7 +38,7 @@ def check_g(g) -> float:
     """g as a float; ValueError unless it is a finite real number >= 0."""
     try:
         v = float(g)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an int beyond float64
         v = math.nan
     if isinstance(g, bool) or not math.isfinite(v) or v < 0:
         raise ValueError(f"g must be a finite real number >= 0, got {g!r}")
@@ -50,7 +50,10 @@ def check_nmax(nmax, *, lattice=False):
     (unless ``lattice``) +∞."""
     ok = False
     if isinstance(nmax, numbers.Real) and not isinstance(nmax, bool):
-        v = float(nmax)
+        try:
+            v = float(nmax)
+        except OverflowError:  # an int beyond float64: too large for any solver
+            v = math.nan
         if v == math.inf:
             ok = not lattice
             out = math.inf

@@ -641,7 +641,7 @@ def solve_cutoff(g, nmax, n_lo, n_hi, *, h, interp_order, tol, s, n_ang, screene
     u0 = np.log(np.asarray(solve_continuous(g, nmax).gamma(xy * nmax), float) / (xy * nmax) ** 3)
     name = f"solve_screened_continuous(g={g:g}, nmax={nmax:g})"
     sol = damped_newton(residual_fn, u0, newton_step, tol=0.1 * tol, maxiter=maxiter, name=name)
-    u, (b, Q, R, M1, G, yn) = sol.x, sol.state
+    u, (b, Q, R, _, _, yn) = sol.x, sol.state
     valid = (xy >= n_lo / nmax * (1 - 1e-12)) & (xy <= n_hi / nmax * (1 + 1e-12))
     res = float(np.max(np.abs(np.exp(u) / yn - 1)[valid]))
     if res > tol or not np.all(np.isfinite(u)):

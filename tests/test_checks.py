@@ -63,3 +63,12 @@ def test_every_solver_applies_the_rules(solve):
                          (1e308, 4, "largest representable")):
         with pytest.raises(ValueError, match=msg):
             solve(g, nmax)
+
+
+def test_integers_beyond_float64_are_value_errors():
+    """A Python int too large for float64 (float() raises OverflowError) is bad input, not a crash."""
+    from sce.checks import check_g, check_nmax
+    with pytest.raises(ValueError, match="g must be"):
+        check_g(10**400)
+    with pytest.raises(ValueError, match="nmax must be"):
+        check_nmax(10**400)

@@ -290,7 +290,7 @@ def test_cli_operator_sce_cuts_the_dt_bias(capsys):
         fine, coarse = (shells(d)[-1] for d in run_)
         err = math.hypot(*(shells(d, "gamma_static_err")[-1] for d in run_))
         top[op] = (coarse - fine, err)
-    (b_bare, e_bare), (b_sce, e_sce) = top["bare"], top["sce"]
+    (b_bare, e_bare), (b_sce, _) = top["bare"], top["sce"]
     assert b_bare < -10 * e_bare and abs(b_bare) > 4 * abs(b_sce), top
 
 

@@ -61,7 +61,6 @@ from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E
 from sce.cli_util import dumps  # noqa: E402
 from validation import BlowUpError  # noqa: E402
 from validation.cli import main  # noqa: E402
-from validation.engine.lattice import CompactLattice  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PROG = "python -m validation simulate"
