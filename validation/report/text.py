@@ -391,7 +391,7 @@ def _quasilinearity_verdict(results):
             j = int(np.argmax(np.where(ok, np.abs(q - 1), -1)))
             dev.append(f"g = {gr.g:g}: {int(ok.sum())} of {int(np.isfinite(q).sum())} classes, largest "
                        f"{pm(q[j] - 1, qe[j], 2, pct=True)} at |n|² = {int(dy.n2[j])}")
-    return (f"**Quasi-linearity Γ_dyn/Γ_stat:** both theories predict exactly 1 (both are Gaussian, "
+    return ("**Quasi-linearity Γ_dyn/Γ_stat:** both theories predict exactly 1 (both are Gaussian, "
             "single-exponential closures), so neither is favoured; "
             + ("the data depart from 1 by more than 2σ at " + "; ".join(dev) + " — outside both theories."
                if dev else "the data are 1 within 2σ at every class and g, as both predict."))
