@@ -199,7 +199,7 @@ def initial_rate(dts, C):
 
 
 def _jackknife(per_real, func):
-    """Estimate func(mean) and its jackknife s.e. over the leading (realization) axis."""
+    """Estimate func(mean) and its jackknife standard error over the leading (realization) axis."""
     R = per_real.shape[0]
     tot = per_real.sum(0)
     est = func(tot / R)
