@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-__all__ = ["ArgumentParser", "json_value", "dumps"]
+__all__ = ["ArgumentParser", "number_list", "positive_number_list", "json_value", "dumps"]
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -23,6 +23,22 @@ class ArgumentParser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def number_list(text: str) -> list[float]:
+    """An argparse type: numbers separated by commas and/or spaces (empty parts skipped)."""
+    try:
+        return [float(x) for x in text.replace(",", " ").split()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of numbers, got {text!r}") from None
+
+
+def positive_number_list(text: str) -> tuple[float, ...]:
+    """An argparse type: a non-empty `number_list` of finite numbers > 0."""
+    v = number_list(text)
+    if not v or any(not math.isfinite(x) or x <= 0 for x in v):
+        raise argparse.ArgumentTypeError(f"expected finite numbers > 0, got {text!r}")
+    return tuple(v)
 
 
 def json_value(x):

@@ -63,7 +63,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sce.cli_util import ArgumentParser, dumps, json_value
+from sce.cli_util import ArgumentParser, dumps, json_value, number_list
 
 from .api import coarse_dt, simulate
 from .bridge import lattice_theories, theory_dynamic
@@ -372,23 +372,16 @@ def markdown(v: Verdict, classes: bool = False) -> str:
 
 
 # ---------------------------------------------------------------------------------------------
-def _glist(s):
-    try:
-        return [float(x) for x in s.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--g must be a comma-separated list of numbers, got {s!r}")
-
-
 DESCRIPTION = "Simulation vs first-order SCE vs screened SCSA per shell."
 
 
 def add_arguments(p: argparse.ArgumentParser):
     """The verdict's options on parser p (the `validation` CLI's subcommand, or its own)."""
-    p.add_argument("--g", type=_glist, default=[0.05, 0.5], help="comma-separated g values")
+    p.add_argument("--g", type=number_list, default=[0.05, 0.5], help="comma-separated g values")
     p.add_argument("--nmax", type=int, default=None)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--quick", action="store_true", help="a seconds-long smoke run (n_max = 3 unless given)")
-    p.add_argument("--time", type=_glist, default=None,
+    p.add_argument("--time", type=number_list, default=None,
                    help="duration per realization and dt level: one value or one per g (comma-separated)")
     p.add_argument("--realizations", type=int, default=None)
     p.add_argument("--dt", type=float, default=None, help="finest dt h (default: the largest power of 2 <= 0.1/Gamma_nl)")

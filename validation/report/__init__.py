@@ -28,13 +28,12 @@ the command line (:func:`main`).
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
 
 from sce.analysis import regime
-from sce.cli_util import ArgumentParser
+from sce.cli_util import ArgumentParser, positive_number_list
 
 from ..bridge import cached_theories
 from ..engine.runner import InlineExecutor, make_executor
@@ -90,21 +89,11 @@ def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, se
 
 
 # ------------------------------------------------------------------------------------------
-def _glist(s):
-    try:
-        v = [float(x) for x in s.replace(",", " ").split()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--g must be a list of numbers, got {s!r}") from None
-    if not v or any(not math.isfinite(x) or x <= 0 for x in v):
-        raise argparse.ArgumentTypeError(f"--g values must be finite and > 0, got {s!r}")
-    return tuple(v)
-
-
 def add_arguments(p):
     """The report's options on parser p."""
     p.add_argument("--out", required=True, help="output directory (report.md, figures, cache/)")
     p.add_argument("--quick", action="store_true", help=f"g = {QUICK_G}, n_max = {QUICK_NMAX}, short runs")
-    p.add_argument("--g", type=_glist, default=None,
+    p.add_argument("--g", type=positive_number_list, default=None,
                    help=f"comma-separated couplings g (eq:g definition); default {FULL_G}")
     p.add_argument("--nmax", type=int, default=None, help=f"cut-off n_max >= 2; default {FULL_NMAX}")
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
