@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__
+from .accuracy import THEORIES as MEASURED_THEORIES, accuracy_lines, measured_accuracy
 from .analysis import EXACT_FIT_MAX, fit_cubic_quartic, fit_integers, heuristic_A, regime
 from .checks import check_g, check_lattice_kind, check_nmax, check_scale
 from .cli_util import ArgumentParser, dumps
@@ -243,7 +244,18 @@ def run(g=None, nmax=None, *, n=None, lattice="box", discrete=None, theory="sce"
         _add_scsa(out, g, nmax, lattice, n_arr, ls is not None)
     if sheet is not None:
         out["physical"] = sheet.to_json(n_arr, np.atleast_1d(gam))
+    out["measured_accuracy"] = _measured(g, nmax, n, theory, lattice if ls is not None else None)
     return SolveResult(out, sol, sheet)
+
+
+def _measured(g, nmax, n, theory, lattice):
+    """``sce.accuracy.measured_accuracy`` at the printed shells (the integer n <= n_max), the shown
+    theory first and the other beside it (the data tell which theory to trust); ``lattice`` None
+    for a continuous-only solve."""
+    shown = {"sce": ("SCE",), "scsa": ("SCSA",), "both": ("SCE", "SCSA")}[theory]
+    theories = shown + tuple(t for t in MEASURED_THEORIES if t not in shown)
+    shells = sorted({int(k) for k in n if float(k).is_integer() and k <= nmax})
+    return measured_accuracy(g, nmax, theories, shells=shells, lattice=lattice)
 
 
 def _lattice_columns(modes, lat, nmax, columns):
@@ -328,6 +340,8 @@ def format_table(out, sheet=None):
     if theory != "sce":
         lines.append("# SCSA (screened theory, beyond the paper): Γ_n = g|n|⁴ + ½ Σ |n×ℓ|⁴/(Γ_ℓ[|n−ℓ|⁴ + P(n−ℓ)]), "
                      "P(m) = ¼ Σ |a×m|⁴/(Γ_a Γ_{m−a})")
+    if "measured_accuracy" in out:
+        lines += ["# " + line for line in accuracy_lines(out["measured_accuracy"])]
     if sheet is not None and theory == "sce":
         lines[1:1] = ["# " + line for line in sheet.summary()]
     g = "16.10g"

@@ -1,0 +1,229 @@
+r"""How far each theory was measured to be from exact equilibrium data, at the user's g and n_max.
+
+The data are shipped with the package (``sce/data/measured_accuracy.json``, read through
+``importlib.resources``, so this works installed and from any directory); they are written by
+``python -m validation.accuracy_data`` from the committed validation report (and the scaling study),
+never typed in. Each measured point is a theory ("SCE": eq:disc integ eq; "SCSA": the screened
+theory), a coupling g, a cut-off n_max and a shell n (the modes with round|n| = n on the
+(2n_max+1)² box lattice, docs/numerics.md, "Shells and classes"), with the ratio
+
+    r = Γ_stat(exact) / Γ_theory(shell) ± σ_r,
+
+Γ_stat = 1/(2⟨|ξ_n|²⟩) (eq:Gamma static) from exact (Metropolis-corrected) sampling of the
+equilibrium, Γ_theory the harmonic mean of the lattice theory's Γ_n over the same modes. The theory
+overestimates Γ by X = 1/r − 1 (a negative X: it underestimates by |X|), σ_X = σ_r / r².
+
+Rule between measured points (per theory and per shell; every interpolation is of r, then X is
+derived from it):
+
+* n_max: a measured n_max is used as it is; otherwise the two measured n_max adjacent to the user's
+  (N₁ < n_max < N₂) and r linear in ln n_max between them; outside [smallest, largest measured n_max]
+  "not measured".
+* g, at each n_max so used: a measured g as it is; otherwise the two measured g adjacent to the
+  user's at that n_max (g₁ < g < g₂) and r linear in ln g between them; outside the measured g
+  range at that n_max (g = 0 included) "not measured".
+* a shell is measured only where it is measured at every point the rule uses;
+* the error of a combination r = Σ wᵢ rᵢ (weights wᵢ of the linear rules, Σ wᵢ = 1) is
+  σ_r = √(Σ wᵢ² σᵢ²), the points being independent runs.
+* n_max = ∞ (no lattice, a continuous-only solve) and the disk lattice are "not measured": the data
+  compare the box lattice's shell values.
+
+>>> from sce.accuracy import measured_accuracy
+>>> acc = measured_accuracy(0.1, 20)
+>>> acc["theories"]["SCE"]["shells"][0]["text"]          # doctest: +SKIP
+'measured: SCE overestimates Γ at shell 1 by 48.27 ± 0.54 % (exact data, n_max = 20, g = 0.1)'
+"""
+from __future__ import annotations
+
+import bisect
+import functools
+import json
+import math
+from importlib import resources
+
+__all__ = ["DATA_FILE", "THEORIES", "AccuracyData", "load_data", "measured_accuracy", "overestimate",
+           "percent_pm", "accuracy_lines"]
+
+#: the shipped data file, inside the package ``sce.data``
+DATA_FILE = "measured_accuracy.json"
+#: the theories the data may hold, in the order they are reported
+THEORIES = ("SCE", "SCSA")
+
+
+class AccuracyData:
+    """The measured points of one data file: ``header`` (its sources) and, per theory, a mapping
+    (n_max, g) -> {shell n: (r, σ_r)}."""
+
+    def __init__(self, doc: dict):
+        self.header = doc["header"]
+        self.points: dict[str, dict[tuple[float, float], dict[int, tuple[float, float]]]] = {}
+        for p in doc["points"]:
+            shells = {int(n): (float(r), float(e)) for n, r, e in zip(p["n"], p["ratio"], p["ratio_err"])}
+            self.points.setdefault(p["theory"], {})[(float(p["nmax"]), float(p["g"]))] = shells
+
+    def nmax_values(self, theory: str) -> list[float]:
+        return sorted({nm for nm, _ in self.points.get(theory, {})})
+
+    def g_values(self, theory: str, nmax: float) -> list[float]:
+        return sorted(g for nm, g in self.points.get(theory, {}) if nm == nmax)
+
+
+@functools.lru_cache(maxsize=1)
+def load_data() -> AccuracyData:
+    """The shipped data (read once)."""
+    text = resources.files("sce.data").joinpath(DATA_FILE).read_text(encoding="utf-8")
+    return AccuracyData(json.loads(text))
+
+
+def overestimate(ratio: float, ratio_err: float) -> tuple[float, float]:
+    """(X, σ_X) with X = 1/r − 1, the fraction by which a theory overestimates Γ when r = sim/theory."""
+    return 1.0 / ratio - 1.0, ratio_err / ratio**2
+
+
+def percent_pm(x: float, err: float, digits: int = 2) -> str:
+    """'100x ± 100err %' with the error rounded to ``digits`` significant figures."""
+    x, err = 100.0 * x, 100.0 * err
+    if not (math.isfinite(err) and err > 0):
+        return f"{x:.3g} %"
+    dec = min(6, max(0, digits - 1 - math.floor(math.log10(err))))
+    return f"{x:.{dec}f} ± {err:.{dec}f} %"
+
+
+def _bracket(values: list[float], x: float, what: str):
+    """[(value, weight)] of the rule for x among the sorted measured ``values`` (linear in ln), or
+    the reason it is not measured."""
+    if x in values:
+        return [(x, 1.0)], None
+    i = bisect.bisect_left(values, x)
+    if not values or i == 0 or i == len(values) or x <= 0:
+        span = f"{values[0]:g}..{values[-1]:g}" if values else "none"
+        return None, f"{what} = {x:g} is outside the measured range ({what} = {span})"
+    lo, hi = values[i - 1], values[i]
+    w = math.log(x / lo) / math.log(hi / lo)
+    return [(lo, 1.0 - w), (hi, w)], None
+
+
+def _how(used: list[tuple[float, float]], nmaxes: list[float]) -> str:
+    """The provenance in words: exact data at one point, or the points interpolated between."""
+    if len(used) == 1:
+        nm, g = used[0]
+        return f"exact data, n_max = {nm:g}, g = {g:g}"
+    gs = " and ".join(f"{g:g}" for g in sorted({g for _, g in used}))
+    ns = " and ".join(f"{nm:g}" for nm in nmaxes)
+    if len(nmaxes) == 1:
+        return f"interpolated in ln g between exact data at g = {gs}, n_max = {ns}"
+    return f"interpolated in ln g and ln n_max between exact data at g = {gs}, n_max = {ns}"
+
+
+def _sentence(theory: str, n: int, x: float, xe: float, how: str) -> str:
+    verb = "overestimates" if x >= 0 else "underestimates"
+    return f"measured: {theory} {verb} Γ at shell {n} by {percent_pm(abs(x), xe)} ({how})"
+
+
+def _not_measured(theory, n, reason):
+    return {"n": n, "ratio": None, "ratio_err": None, "overestimate": None, "overestimate_err": None,
+            "how": None, "text": f"not measured: {theory} at shell {n} ({reason})"}
+
+
+def measured_accuracy(g, nmax, theories=THEORIES, *, shells=None, lattice="box", data=None) -> dict:
+    """The measured accuracy of each theory at coupling g and cut-off n_max (module docstring).
+
+    shells : the shells n reported (default 1..n_max where measured, none where not).
+    lattice : "box" (the data's lattice), "disk" or None (a continuous-only solve): not measured.
+    data : an `AccuracyData` (default: the shipped file, `load_data`).
+
+    Returns a strict-JSON-ready dict: ``g``, ``nmax``, ``rule``, ``sources`` (the data file's
+    header) and ``theories``: per theory ``measured`` (bool: some shell measured), ``reason`` (why
+    not, or None) and ``shells``: per shell n, ``ratio`` and ``ratio_err`` (sim/theory), ``overestimate``
+    and ``overestimate_err`` (X = 1/r − 1, a fraction), ``how`` (exact data or the points
+    interpolated between) and ``text`` (one line); the numbers are None where not measured.
+    ValueError for an unknown theory or lattice, or a g or n_max that is no coupling or cut-off.
+    """
+    data = load_data() if data is None else data
+    g, nmax = float(g), float(nmax)
+    if not (math.isfinite(g) and g >= 0):
+        raise ValueError(f"g must be a finite number >= 0, got {g!r}")
+    if not (nmax >= 1 and (math.isinf(nmax) or nmax.is_integer())):
+        raise ValueError(f"n_max must be an integer >= 1 or inf, got {nmax!r}")
+    if lattice not in ("box", "disk", None):
+        raise ValueError(f"lattice must be 'box', 'disk' or None, got {lattice!r}")
+    bad = [t for t in theories if t not in THEORIES]
+    if bad:
+        raise ValueError(f"theories must be among {THEORIES}, got {bad}")
+    out = {"g": g, "nmax": "inf" if math.isinf(nmax) else int(nmax), "rule": RULE,
+           "sources": data.header, "theories": {}}
+    for t in theories:
+        out["theories"][t] = _theory(data, t, g, nmax, shells, lattice)
+    return out
+
+
+#: the interpolation rule in one sentence (the JSON's ``rule``)
+RULE = ("per theory and shell: r = sim/theory at a measured (g, n_max) as measured; between measured points "
+        "linear in ln g (adjacent measured g at each n_max used) and in ln n_max (adjacent measured n_max), "
+        "only shells measured at every point used, errors sqrt(sum w_i^2 err_i^2); outside the measured "
+        "g and n_max ranges not measured; X = 1/r - 1 is the fraction by which the theory overestimates Γ")
+
+
+def _theory(data, theory, g, nmax, shells, lattice):
+    reason = None
+    if math.isinf(nmax):
+        reason = "n_max = ∞: a continuous-only solve; the data are shell values on finite lattices"
+    elif lattice is None:
+        reason = "a continuous-only solve: the data compare the lattice shell values"
+    elif lattice != "box":
+        reason = "disk lattice: the data compare the box lattice's shell values"
+    else:
+        nm_used, reason = _bracket(data.nmax_values(theory), nmax, "n_max")
+        if reason is None:
+            used = []  # ((n_max, g), weight)
+            for nm, wn in nm_used:
+                g_used, reason = _bracket(data.g_values(theory, nm), g, "g")
+                if reason is not None:
+                    reason += f" at n_max = {nm:g}"
+                    break
+                used += [((nm, gg), wn * wg) for gg, wg in g_used]
+    if shells is None:
+        shells = range(1, int(nmax) + 1) if reason is None else ()
+    shells = [int(n) for n in shells]
+    if reason is not None:
+        return {"measured": False, "reason": reason, "shells": [_not_measured(theory, n, reason) for n in shells]}
+    how = _how([p for p, _ in used], [nm for nm, _ in nm_used])
+    rows = []
+    for n in shells:
+        at = [data.points[theory][p].get(n) for p, _ in used]
+        if n > nmax or any(v is None for v in at):
+            rows.append(_not_measured(theory, n, f"shell {n} is not measured at every point of {how}"))
+            continue
+        r = math.fsum(w * v[0] for (_, w), v in zip(used, at))
+        re = math.sqrt(math.fsum((w * v[1]) ** 2 for (_, w), v in zip(used, at)))
+        x, xe = overestimate(r, re)
+        rows.append({"n": n, "ratio": r, "ratio_err": re, "overestimate": x, "overestimate_err": xe,
+                     "how": how, "text": _sentence(theory, n, x, xe, how)})
+    measured = any(row["ratio"] is not None for row in rows)
+    return {"measured": measured, "reason": None if measured else "no shell measured", "shells": rows}
+
+
+def _compact(x: float, err: float) -> str:
+    """100x with the error in the last digit(s) in parentheses, the error to one significant figure:
+    '48.3(5)'."""
+    x, err = 100.0 * x, 100.0 * err
+    dec = min(6, max(0, -math.floor(math.log10(err))))
+    return f"{x:.{dec}f}({round(err * 10**dec):d})"
+
+
+def accuracy_lines(acc: dict) -> list[str]:
+    """The text of a `measured_accuracy` result: a title, per theory the first measured shell's
+    sentence (or why it is not measured), then per measured theory X in % at every shell reported
+    (error in the last digit in parentheses, '-' where not measured)."""
+    date = acc["sources"].get("date")
+    lines = [f"measured accuracy (sce.accuracy): Γ_stat of exact equilibrium sampling over the theory's "
+             f"lattice shell value, data of {date}; X = theory/sim − 1"]
+    for t, v in acc["theories"].items():
+        first = next((s for s in v["shells"] if s["ratio"] is not None), None)
+        lines.append(first["text"] if first is not None else f"not measured: {t} ({v['reason']})")
+    for t, v in acc["theories"].items():
+        if v["measured"]:
+            by = ", ".join(f"{s['n']}: " + ("-" if s["ratio"] is None else _compact(s["overestimate"], s["overestimate_err"]))
+                           for s in v["shells"])
+            lines.append(f"{t} X (%) by shell: {by}")
+    return lines
