@@ -25,8 +25,9 @@ derived from it):
 * a shell is measured only where it is measured at every point the rule uses;
 * the error of a combination r = Σ wᵢ rᵢ (weights wᵢ of the linear rules, Σ wᵢ = 1) is
   σ_r = √(Σ wᵢ² σᵢ²), the points being independent runs.
-* n_max = ∞ (no lattice, a continuous-only solve) and the disk lattice are "not measured": the data
-  compare the box lattice's shell values.
+* n_max = ∞, a continuous-only solve (no lattice values shown) and the disk lattice are "not
+  measured": the data compare the box lattice's shell values (a g or n_max outside the measured
+  range is named first).
 
 >>> from sce.accuracy import measured_accuracy
 >>> acc = measured_accuracy(0.1, 20)
@@ -48,6 +49,13 @@ __all__ = ["DATA_FILE", "THEORIES", "AccuracyData", "load_data", "measured_accur
 DATA_FILE = "measured_accuracy.json"
 #: the theories the data may hold, in the order they are reported
 THEORIES = ("SCE", "SCSA")
+
+
+#: the interpolation rule in one sentence (the JSON's ``rule``)
+RULE = ("per theory and shell: r = sim/theory at a measured (g, n_max) as measured; between measured points "
+        "linear in ln g (adjacent measured g at each n_max used) and in ln n_max (adjacent measured n_max), "
+        "only shells measured at every point used, errors sqrt(sum w_i^2 err_i^2); outside the measured "
+        "g and n_max ranges not measured; X = 1/r - 1 is the fraction by which the theory overestimates Γ")
 
 
 class AccuracyData:
@@ -132,8 +140,8 @@ def measured_accuracy(g, nmax, theories=THEORIES, *, shells=None, lattice="box",
     lattice : "box" (the data's lattice), "disk" or None (a continuous-only solve): not measured.
     data : an `AccuracyData` (default: the shipped file, `load_data`).
 
-    Returns a strict-JSON-ready dict: ``g``, ``nmax``, ``rule``, ``sources`` (the data file's
-    header) and ``theories``: per theory ``measured`` (bool: some shell measured), ``reason`` (why
+    Returns a strict-JSON-ready dict: ``g``, ``nmax``, ``rule``, ``data`` (the data file's
+    header: its sources, date and version) and ``theories``: per theory ``measured`` (bool: some shell measured), ``reason`` (why
     not, or None) and ``shells``: per shell n, ``ratio`` and ``ratio_err`` (sim/theory), ``overestimate``
     and ``overestimate_err`` (X = 1/r − 1, a fraction), ``how`` (exact data or the points
     interpolated between) and ``text`` (one line); the numbers are None where not measured.
@@ -151,37 +159,28 @@ def measured_accuracy(g, nmax, theories=THEORIES, *, shells=None, lattice="box",
     if bad:
         raise ValueError(f"theories must be among {THEORIES}, got {bad}")
     out = {"g": g, "nmax": "inf" if math.isinf(nmax) else int(nmax), "rule": RULE,
-           "sources": data.header, "theories": {}}
+           "data": data.header, "theories": {}}
     for t in theories:
         out["theories"][t] = _theory(data, t, g, nmax, shells, lattice)
     return out
 
 
-#: the interpolation rule in one sentence (the JSON's ``rule``)
-RULE = ("per theory and shell: r = sim/theory at a measured (g, n_max) as measured; between measured points "
-        "linear in ln g (adjacent measured g at each n_max used) and in ln n_max (adjacent measured n_max), "
-        "only shells measured at every point used, errors sqrt(sum w_i^2 err_i^2); outside the measured "
-        "g and n_max ranges not measured; X = 1/r - 1 is the fraction by which the theory overestimates Γ")
-
-
 def _theory(data, theory, g, nmax, shells, lattice):
-    reason = None
+    reason, used, nm_used = None, [], []  # used: ((n_max, g), weight) of the rule
     if math.isinf(nmax):
         reason = "n_max = ∞: a continuous-only solve; the data are shell values on finite lattices"
-    elif lattice is None:
-        reason = "a continuous-only solve: the data compare the lattice shell values"
-    elif lattice != "box":
-        reason = "disk lattice: the data compare the box lattice's shell values"
     else:
         nm_used, reason = _bracket(data.nmax_values(theory), nmax, "n_max")
-        if reason is None:
-            used = []  # ((n_max, g), weight)
-            for nm, wn in nm_used:
-                g_used, reason = _bracket(data.g_values(theory, nm), g, "g")
-                if reason is not None:
-                    reason += f" at n_max = {nm:g}"
-                    break
-                used += [((nm, gg), wn * wg) for gg, wg in g_used]
+        for nm, wn in nm_used or ():
+            g_used, reason = _bracket(data.g_values(theory, nm), g, "g")
+            if reason is not None:
+                reason += f" at n_max = {nm:g}"
+                break
+            used += [((nm, gg), wn * wg) for gg, wg in g_used]
+    if reason is None and lattice is None:
+        reason = "a continuous-only solve: the data compare the lattice shell values"
+    elif reason is None and lattice != "box":
+        reason = "disk lattice: the data compare the box lattice's shell values"
     if shells is None:
         shells = range(1, int(nmax) + 1) if reason is None else ()
     shells = [int(n) for n in shells]
@@ -191,13 +190,19 @@ def _theory(data, theory, g, nmax, shells, lattice):
     rows = []
     for n in shells:
         at = [data.points[theory][p].get(n) for p, _ in used]
-        if n > nmax or any(v is None for v in at):
-            rows.append(_not_measured(theory, n, f"shell {n} is not measured at every point of {how}"))
+        if n > nmax:
+            rows.append(_not_measured(theory, n, f"shell {n} > n_max = {nmax:g}"))
             continue
-        r = math.fsum(w * v[0] for (_, w), v in zip(used, at))
-        re = math.sqrt(math.fsum((w * v[1]) ** 2 for (_, w), v in zip(used, at)))
-        x, xe = overestimate(r, re)
-        rows.append({"n": n, "ratio": r, "ratio_err": re, "overestimate": x, "overestimate_err": xe,
+        if any(v is None for v in at):
+            rows.append(_not_measured(theory, n, f"no data for shell {n} at every point used: {how}"))
+            continue
+        if len(at) == 1:  # a measured point: its numbers as they are
+            r, err = at[0]
+        else:
+            r = math.fsum(w * v[0] for (_, w), v in zip(used, at))
+            err = math.sqrt(math.fsum((w * v[1]) ** 2 for (_, w), v in zip(used, at)))
+        x, xe = overestimate(r, err)
+        rows.append({"n": n, "ratio": r, "ratio_err": err, "overestimate": x, "overestimate_err": xe,
                      "how": how, "text": _sentence(theory, n, x, xe, how)})
     measured = any(row["ratio"] is not None for row in rows)
     return {"measured": measured, "reason": None if measured else "no shell measured", "shells": rows}
@@ -215,7 +220,7 @@ def accuracy_lines(acc: dict) -> list[str]:
     """The text of a `measured_accuracy` result: a title, per theory the first measured shell's
     sentence (or why it is not measured), then per measured theory X in % at every shell reported
     (error in the last digit in parentheses, '-' where not measured)."""
-    date = acc["sources"].get("date")
+    date = acc["data"].get("date")
     lines = [f"measured accuracy (sce.accuracy): Γ_stat of exact equilibrium sampling over the theory's "
              f"lattice shell value, data of {date}; X = theory/sim − 1"]
     for t, v in acc["theories"].items():

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from sce.accuracy import AccuracyData, load_data, measured_accuracy, overestimate, percent_pm
+from sce.accuracy import AccuracyData, load_data, measured_accuracy, percent_pm
 from sce.solve import _measured, run
 from validation import accuracy_data as AD
 
@@ -50,7 +50,7 @@ def test_measured_points_are_the_shipped_numbers_exactly():
         assert [s["ratio"] for s in rows] == p["ratio"]
         assert [s["ratio_err"] for s in rows] == p["ratio_err"]
         for s in rows:
-            assert (s["overestimate"], s["overestimate_err"]) == overestimate(s["ratio"], s["ratio_err"])
+            assert s["overestimate"] == 1 / s["ratio"] - 1 and s["overestimate_err"] == s["ratio_err"] / s["ratio"]**2
             assert s["how"] == f"exact data, n_max = {p['nmax']}, g = {p['g']:g}"
 
 
@@ -133,8 +133,13 @@ def test_percent_formats():
 
 # ------------------------------------------------------------------------------- sce.solve
 def _report_shell1(g):
+    """Per theory (X, σ_X) at shell 1 from the report's CSV: X = theory/sim − 1 = 1/r − 1, σ_X = σ_r/r²."""
     r = next(r for r in _statics_csv() if float(r["g"]) == g and r["n"] == "1")
-    return {t: overestimate(float(r[f"ratio_{t}"]), float(r[f"ratio_{t}_err"])) for t in ("SCE", "SCSA")}
+    out = {}
+    for t in ("SCE", "SCSA"):
+        ratio, err = float(r[f"ratio_{t}"]), float(r[f"ratio_{t}_err"])
+        out[t] = (1 / ratio - 1, err / ratio**2)
+    return out
 
 
 def test_cli_text_states_the_report_numbers_at_shell_1():
