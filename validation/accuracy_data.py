@@ -92,7 +92,8 @@ def read_statics(path, runs=None) -> list[dict]:
             g, nm = float(r[c["g"]]), int(r[c["nmax"]])
             if nmax.setdefault(g, nm) != nm:
                 raise ValueError(f"{runs}: two n_max for the HMC runs at g = {g:g}")
-    missing = sorted({float(r[header.index("g")]) for r in rows} - set(nmax))
+    gi = header.index("g") if "g" in header else None
+    missing = sorted({float(r[gi]) for r in rows} - set(nmax)) if gi is not None else []
     if missing:
         raise ValueError(f"{runs}: no HMC run for g = {', '.join(f'{g:g}' for g in missing)}")
     return rows_from_statics_table(header, rows, nmax)
