@@ -104,6 +104,9 @@ def add_arguments(p):
     p.add_argument("--dry-run", action="store_true", help="print the plan and its projected cost")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--scaling", action="store_true",
+                   help="the scaling study instead (validation.report.scaling): Γ_stat against n_max, the "
+                        "theories' shell-1 error and the exponent η; --nmax then selects one n_max")
     return p
 
 
@@ -127,6 +130,9 @@ def _print_plan(runs, workers):
 def run(args, argv=()) -> int:
     """Run the report for parsed `args` (see add_arguments); argv is the command line quoted in
     report.md. Returns the exit status: 0, or 2 with a one-line message on stderr."""
+    if args.scaling:
+        from . import scaling
+        return scaling.run(args, argv)
     gs = args.g or (QUICK_G if args.quick or args.tiny else FULL_G)
     nmax = args.nmax or (QUICK_NMAX if args.quick or args.tiny else FULL_NMAX)
     if nmax < 2:

@@ -1,8 +1,10 @@
 """Run plan, cache, executors and the single progress bar of the validation report.
 
 Every simulation of the report is a `Run`: ``kind = "langevin"`` (``validation.simulate``: the
-dynamics, and statics with the integrator's O(dt) bias) or ``kind = "hmc"``
-(``validation.engine.sampler``: exact equilibrium statics). A run is identified by a key, the hash of
+dynamics, and statics with the integrator's O(dt) bias), ``kind = "hmc"``
+(``validation.engine.sampler``: exact equilibrium statics) or ``kind = "sample"`` (the chains of
+``validation.sample``: mass and ε tuned as there, fixed trajectories; the result adds each
+chain's shell variances, for jackknife errors across chains). A run is identified by a key, the hash of
 its fully resolved parameters (g, n_max, dt, steps, burn-in, realizations, seed, integrator,
 dealiasing, fit window, ... and the package version); its result is cached in
 ``DIR/cache/<key>.npz`` with ``<key>.json`` beside it. A rerun loads cached results (only the
@@ -32,10 +34,12 @@ from types import SimpleNamespace
 
 import sce
 
+from .. import sampling
 from ..api import build_spec, simulate
 from ..engine import sampler
+from ..engine.lattice import CompactLattice
 from ..engine.runner import (CorruptFileError, load_arrays, progress_bar, read_checked, remove_checkpoint,
-                             save_arrays, write_checked)
+                             run_tasks, save_arrays, write_checked)
 from ..io import flat_record
 
 #: bump when the report's cached result format or a run's meaning changes
@@ -71,6 +75,12 @@ def hmc_run(g, nmax, *, trajectories, burn_in, realizations, seed, eps=0.2, nlea
     return Run("hmc", float(g), int(nmax), tuple(sorted(p.items())), role)
 
 
+def sample_run(g, nmax, *, trajectories, burn_in, chains, seed, mass="scsa", role="statics") -> Run:
+    p = dict(trajectories=int(trajectories), burn_in=int(burn_in), chains=int(chains), seed=int(seed),
+             mass=str(mass), dealias="exact")
+    return Run("sample", float(g), int(nmax), tuple(sorted(p.items())), role)
+
+
 def _langevin_identity(s) -> dict:
     """The parameters of a SimulationSpec that define a Langevin run's numbers, under the names
     the cache keys were made with (fixed: renaming one would orphan every cached run)."""
@@ -90,7 +100,7 @@ def resolved(run: Run) -> dict:
             integrator=p["integrator"], dealias=p["dealias"], batch=p["batch"], burn_in=p["burn_in"],
             max_lag=p["max_lag"]))
         spec["fit_window"] = list(p["fit_window"])
-    elif run.kind == "hmc":
+    elif run.kind in ("hmc", "sample"):
         spec = dict(g=run.g, nmax=run.nmax, **p)
     else:
         raise ValueError(f"unknown run kind {run.kind!r}")
@@ -112,6 +122,8 @@ def work_units(run: Run) -> float:
     s = resolved(run)
     if run.kind == "langevin":
         return float(s["total_steps"] * s["realizations"])
+    if run.kind == "sample":  # trajectories (L is tuned, not known before the run)
+        return float((s["trajectories"] + s["burn_in"]) * s["chains"])
     return float((s["trajectories"] + s["burn_in"]) * (s["nleap"] + 1.5) * s["realizations"])
 
 
@@ -195,6 +207,31 @@ def _drive_hmc(run, key, cache_dir, executor, board, segment=sampler.SEGMENT, st
     return dict(wall_seconds=out["wall_seconds"], elapsed_seconds=out["elapsed_seconds"])
 
 
+def _drive_sample(run, key, cache_dir, executor, board):
+    """The chains of ``validation.sample(g, nmax, chains=..., trajectories=..., burn_in=..., seed=...,
+    mass=...)`` (same spec, same numbers), checkpointed per segment; the saved result holds its
+    shell statics, τ_int, acceptance and ε, and ``chain_shell_variance`` (R, n_max)."""
+    p = run.p
+    R, total = p["chains"], p["burn_in"] + p["trajectories"]
+    spec = dict(g=run.g, nmax=run.nmax, dealias=p["dealias"], linear=False, mass=p["mass"], seed=p["seed"],
+                realizations=R, eps=None, nleap=None, burn_in=p["burn_in"], tune=True)
+    ck = os.path.join(cache_dir, key + ".ckpt")
+    t0 = time.perf_counter()
+    states = run_tasks(spec, sampler.init_chain, sampler.run_chain, R, total, sampling.SEGMENT,
+                       executor=executor, checkpoint=ck,
+                       on_progress=lambda sts: board.set(key, sum(s["step"] for s in sts)))
+    res = sampling._result(spec, states, time.perf_counter() - t0, p["mass"], False)
+    out = dict(shell_labels=res.shell.labels, shell_gamma_static=res.shell.gamma_static,
+               shell_gamma_static_err=res.shell.gamma_static_err, tau_int=res.tau_int,
+               tau_int_err=res.tau_int_err, acceptance=res.acceptance, eps=res.eps, nleap=res.nleap,
+               chain_shell_variance=sampler.chain_variances(states) @ CompactLattice(run.nmax).shell_matrix.T,
+               wall_seconds=sum(s["seconds"] for s in states), elapsed_seconds=res.wall_seconds)
+    save_arrays(os.path.join(cache_dir, key + ".npz"), out)
+    remove_checkpoint(ck)
+    board.finish(key)
+    return dict(wall_seconds=out["wall_seconds"], elapsed_seconds=out["elapsed_seconds"])
+
+
 def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True):
     """Run (or load) every run; returns {key: (result namespace, meta dict)} in plan order.
 
@@ -216,7 +253,7 @@ def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True
 
     def drive(rk):
         r, k = rk
-        fn = _drive_langevin if r.kind == "langevin" else _drive_hmc
+        fn = {"langevin": _drive_langevin, "hmc": _drive_hmc, "sample": _drive_sample}[r.kind]
         meta = fn(r, k, cache_dir, executor, board)
         meta.update(kind=r.kind, g=r.g, nmax=r.nmax, role=r.role, key=k, params=r.p,
                     resolved=resolved(r), version=sce.__version__,
