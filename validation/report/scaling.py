@@ -128,10 +128,11 @@ def jackknife(chain_shell_variance, fn):
     return full, np.sqrt((R - 1) / R * ((parts - parts.mean(0)) ** 2).sum(0))
 
 
-def fit_range(nmax) -> tuple[int, int]:
+def fit_range(nmax, wide=False) -> tuple[int, int]:
     """The shells of the η fit: FIT_N_LO <= n <= max(FIT_N_LO + 1, n_max // 4), away from the
-    cut-off, whose distortion of the exponent grows toward n_max."""
-    return FIT_N_LO, min(int(nmax), max(FIT_N_LO + 1, int(nmax) // 4))
+    cut-off, whose distortion of the exponent grows toward n_max; ``wide``: up to n_max // 2 (the
+    check that a theory-referenced estimate does not depend on the cut-off's shells)."""
+    return FIT_N_LO, min(int(nmax), max(FIT_N_LO + 1, int(nmax) // (2 if wide else 4)))
 
 
 def _slope(lnn, y, w):
@@ -187,9 +188,10 @@ class Point:
     def exponent(self):
         return jackknife(self.res.chain_shell_variance, local_exponent)
 
-    def eta(self, ref):
-        """η estimate with reference "raw" (Γ_ref = n⁴), "SCE" or "SCSA" (module docstring)."""
-        n_lo, n_hi = fit_range(self.nmax)
+    def eta(self, ref, wide=False):
+        """η estimate with reference "raw" (Γ_ref = n⁴), "SCE" or "SCSA" (module docstring) over
+        `fit_range` (nmax, wide)."""
+        n_lo, n_hi = fit_range(self.nmax, wide)
         if ref == "raw":
             reference, eta_ref = np.arange(1, self.nmax + 1, dtype=float) ** 4, 0.0
         else:
@@ -278,10 +280,11 @@ def write_tables(outdir, points):
     write_csv(os.path.join(outdir, "accuracy.csv"), ["g", "nmax", "n", "theory", "ratio", "ratio_err"], acc)
     eta_rows = []
     for p in done:
-        lo, hi = fit_range(p.nmax)
-        for ref in ("raw", "SCSA", "SCE"):
-            v, e = p.eta(ref)
-            eta_rows.append([f"{p.g:g}", p.nmax, lo, hi, ref, float(v), float(e)])
+        for wide in (False, True):
+            lo, hi = fit_range(p.nmax, wide)
+            for ref in ("raw", "SCSA", "SCE"):
+                v, e = p.eta(ref, wide)
+                eta_rows.append([f"{p.g:g}", p.nmax, lo, hi, ref, float(v), float(e)])
     write_csv(os.path.join(outdir, "scaling_eta.csv"), ["g", "nmax", "n_lo", "n_hi", "reference", "eta", "eta_err"],
               eta_rows)
 
@@ -304,29 +307,38 @@ def draw(outdir, points, gs, nmaxs):
         ax.set_xlabel("n_max")
         ax.set_ylabel(f"Γ_{nm}/Γ_stat − 1 at shell 1 (%)")
         ax.set_title(f"{nm}: shell-1 error against n_max")
-        ax.legend()
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend()
     _save(plt, fig, os.path.join(outdir, "scaling_error.png"))
-    # local exponent: per g, the largest finished n_max, with both theories
-    fig, axes = plt.subplots(1, len(gs), figsize=(3.0 * len(gs), 3.0), squeeze=False)
-    for ax, g in zip(axes[0], sorted(gs)):
+    # local exponent per g and n_max with both theories (top); the data's exponent with each theory's
+    # lattice distortion removed, x_sim − x_theory + (4 − η_theory) (bottom)
+    fig, axes = plt.subplots(2, len(gs), figsize=(3.0 * len(gs), 5.6), squeeze=False)
+    for j, g in enumerate(sorted(gs)):
+        top, bot = axes[0, j], axes[1, j]
         pts = sorted((p for p in done if p.g == g), key=lambda p: p.nmax)
         for p, c in zip(pts, _colors(len(pts))):
             n = np.arange(2, p.nmax)
             x, xe = p.exponent()
-            ax.errorbar(n, x, xe, marker="o", ls="none", color=c, label=f"sim n_max = {p.nmax}")
-            for nm in ("SCE", "SCSA"):
-                ax.plot(n, local_exponent(p.theory[nm]), color=c, **THEORY_STYLE[nm],
-                        label=f"{nm} lattice" if p is pts[-1] else None)
-        ax.axhline(3.0, color="k", lw=0.6, ls=":", label="3 (η = 1, SCE)")
-        ax.axhline(4.0 - ETA_SCSA, color="r", lw=0.6, ls=":", label="4 − 0.821 (SCSA)")
-        ax.axhline(4.0, color="0.5", lw=0.6, ls=":", label="4 (linear)")
-        ax.set_xscale("log")
-        ax.set_ylim(2.4, 4.6)
-        ax.set_xlabel("n")
-        ax.set_ylabel("d ln Γ_stat / d ln n")
-        ax.set_title(f"g = {g:g}")
-        if g == min(gs):
-            ax.legend(loc="upper left")
+            top.errorbar(n, x, xe, marker="o", ls="none", color=c, label=f"sim, n_max = {p.nmax}")
+            for nm, mk in (("SCE", "v"), ("SCSA", "^")):
+                xt = local_exponent(p.theory[nm])
+                top.plot(n, xt, color=c, **THEORY_STYLE[nm], label=f"{nm} lattice" if p is pts[-1] else None)
+                bot.errorbar(n * (1.0 + 0.03 * (nm == "SCE")), x - xt + 4.0 - THEORY_ETA[nm], xe, marker=mk,
+                             ls="none", color=c, label=f"via {nm}, n_max = {p.nmax}")
+        for ax in (top, bot):
+            ax.axhline(3.0, color="k", lw=0.6, ls=":", label="3 (η = 1, SCE)")
+            ax.axhline(4.0 - ETA_SCSA, color="r", lw=0.6, ls=":", label="4 − 0.821 (SCSA)")
+            ax.set_xscale("log", base=2)
+            ax.set_xlabel("shell n")
+            ax.set_title(f"g = {g:g}")
+        top.axhline(4.0, color="0.5", lw=0.6, ls=":", label="4 (linear)")
+        top.set_ylim(2.0, 4.8)
+        bot.set_ylim(2.4, 4.4)
+        top.set_ylabel("d ln Γ_stat / d ln n")
+        bot.set_ylabel("x_sim − x_theory + 4 − η_theory")
+        if j == 0:
+            top.legend(loc="upper right", fontsize=5, ncol=2)
+            bot.legend(loc="upper right", fontsize=5, ncol=2)
     _save(plt, fig, os.path.join(outdir, "scaling_exponent.png"))
     # sim/theory per shell
     fig, axes = plt.subplots(1, len(gs), figsize=(3.0 * len(gs), 3.0), squeeze=False)
@@ -339,11 +351,11 @@ def draw(outdir, points, gs, nmaxs):
                 ax.errorbar(n, rv, re, marker=mk, ms=2.5, lw=0.6, color=c,
                             label=f"{nm}, n_max = {p.nmax}", **{"ls": THEORY_STYLE[nm]["ls"]})
         ax.axhline(1.0, color="k", lw=0.5)
-        ax.set_xscale("log")
+        ax.set_xscale("log", base=2)
         ax.set_xlabel("shell n")
         ax.set_ylabel("Γ_stat / Γ_theory")
         ax.set_title(f"g = {g:g}")
-        if g == min(gs):
+        if g == min(gs) and ax.get_legend_handles_labels()[0]:
             ax.legend(ncol=1)
     _save(plt, fig, os.path.join(outdir, "scaling_ratio.png"))
 
@@ -442,12 +454,13 @@ def report_text(points, gs, nmaxs, argv, elapsed, quick):
           "[scaling_exponent.png](scaling_exponent.png): d ln Γ_stat / d ln n per g at each finished "
           "n_max, with the SCE and SCSA lattice exponents at the largest one and the lines 3 (η = 1, "
           "the SCE) and 4 − 0.821 (the SCSA).", "",
-          "| g | n_max | fit n | η (raw, 4 − slope) | η (SCSA-referenced) | η (SCE-referenced) |",
-          "| --- | --- | --- | --- | --- | --- |"]
+          "| g | n_max | fit n | η (raw, 4 − slope) | η (SCSA-referenced) | η (SCE-referenced) "
+          "| SCSA-referenced, fit n up to n_max/2 |",
+          "| --- | --- | --- | --- | --- | --- | --- |"]
     for p in done:
         lo, hi = fit_range(p.nmax)
         L.append(f"| {p.g:g} | {p.nmax} | {lo}–{hi} | {_fmt(*p.eta('raw'))} | {_fmt(*p.eta('SCSA'))} | "
-                 f"{_fmt(*p.eta('SCE'))} |")
+                 f"{_fmt(*p.eta('SCE'))} | {_fmt(*p.eta('SCSA', True))} ({'–'.join(map(str, fit_range(p.nmax, True)))}) |")
     L += ["", "Published values (this model: a 2-D sheet, one out-of-plane component, phonons integrated "
           "out):", "", "| method | η | reference |", "| --- | --- | --- |"]
     for name, v, e, ref in PUBLISHED_ETA:
