@@ -480,6 +480,7 @@ def report_text(points, gs, nmaxs, argv, elapsed, quick):
                  f"**η = {_fmt(v, e)}** (raw {_fmt(vr, er)}, SCE-referenced {_fmt(ve, ee)}; the spread "
                  f"of the three is the systematic error of the cut-off treatment). The SCE's η = 1 is "
                  f"{sig1:.1f} standard errors away; the SCSA's 0.821 is {sigs:+.1f}.")
+        L += ["", _verdict(h, done, v, e, sig1)]
         L.append("")
         for g in sorted(gs):
             pts = [p for p in done if p.g == g]
@@ -489,6 +490,39 @@ def report_text(points, gs, nmaxs, argv, elapsed, quick):
                          + "; SCSA " + ", ".join(f"{_pct(*p.shell1_error('SCSA'))} (n_max {p.nmax})" for p in pts)
                          + ".")
     return "\n".join(L) + "\n"
+
+
+def _verdict(h, done, eta, eta_err, sig1) -> str:
+    """The words on the SCE's η = 1 and on its statics across scales, from the numbers."""
+    lo, hi = fit_range(h.nmax)
+    x, _ = h.exponent()
+    above = int(np.sum(x[lo - 2:hi - 1] > local_exponent(h.theory["SCE"])[lo - 2:hi - 1]))
+    words = [f"In the fit range the data's local exponent lies above the SCE's lattice exponent at {above} of "
+             f"{hi - lo + 1} shells."]
+    if sig1 > 3:
+        words.append(f"The data exclude the SCE's η = 1: with the lattice and cut-off distortion removed "
+                     f"(bottom row of scaling_exponent.png), Γ_stat grows as n^(4 − η) with 4 − η = "
+                     f"{4 - eta:.2f} ± {eta_err:.2f}, not as n³.")
+    else:
+        words.append("Within its error the estimate does not exclude the SCE's η = 1.")
+    pts = sorted((p for p in done if p.g == h.g), key=lambda p: p.nmax)
+    if len(pts) >= 2:
+        def trend(name):
+            e0, e1 = pts[0].shell1_error(name), pts[-1].shell1_error(name)
+            return e0, e1, abs(e1[0]) - abs(e0[0]) > 2 * math.hypot(e0[1], e1[1])
+        s0, s1, grows = trend("SCE")
+        c0, c1, cgrows = trend("SCSA")
+        span = f"n_max = {pts[0].nmax} to {pts[-1].nmax}"
+        words.append(
+            (f"The paper's statement that the first-order statics hold at all scales does not survive: at "
+             f"g = {h.g:g} the SCE's shell-1 error grows as the nonlinear range widens, from {_pct(*s0)} to "
+             f"{_pct(*s1)} over {span} (a wrong exponent makes the error grow with the range)"
+             if grows else
+             f"At g = {h.g:g} the SCE's shell-1 error does not grow beyond its error over {span} "
+             f"({_pct(*s0)}, {_pct(*s1)})")
+            + f"; the SCSA's is {'smaller' if abs(c1[0]) < abs(s1[0]) else 'not smaller'} and "
+              f"{'also grows' if cgrows else 'does not grow beyond its error'} ({_pct(*c0)} to {_pct(*c1)}).")
+    return " ".join(words)
 
 
 def _load_points(runs, cache_dir):
