@@ -30,7 +30,7 @@ def study(tmp_path_factory):
     rc = cli_main(["report", "--scaling", "--quick", "--out", out, "--workers", "1", "--no-progress"])
     assert rc == 0
     runs = S.study_plan(S.QUICK_G, S.QUICK_NMAX, quick=True)
-    return out, runs, S._load_points(runs, os.path.join(out, "cache"))
+    return out, runs, S.load_points(runs, os.path.join(out, "cache"))
 
 
 def _csv(path):
@@ -46,7 +46,7 @@ def test_quick_study_writes_its_files(study):
     assert all(p.done for p in points) and len(points) == len(S.QUICK_G) * len(S.QUICK_NMAX)
     text = open(os.path.join(out, "scaling.md")).read()
     assert "missing" not in text.lower()
-    h = S._headline(points)
+    h = S.headline(points)
     assert (h.g, h.nmax) == (min(S.QUICK_G), max(S.QUICK_NMAX))
     v, e = h.eta("SCSA")
     assert f"**η = {v:.3f} ± {e:.3f}**" in text
