@@ -166,3 +166,23 @@ def test_dry_run_lists_the_plan(tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == len(S.FULL_G) * len(S.FULL_NMAX)
     assert all(RR.run_key(r) in line for r, line in zip(S.study_plan(S.FULL_G, S.FULL_NMAX), lines))
+
+
+def test_a_failed_run_is_recorded_and_the_others_still_run(tmp_path, monkeypatch):
+    real = RR.execute
+
+    def execute(runs, *a, **k):
+        if runs[0].nmax == 4:
+            raise RuntimeError("solver missed its tolerance")
+        return real(runs, *a, **k)
+
+    monkeypatch.setattr(RR, "execute", execute)
+    points = S.build_scaling(str(tmp_path), (0.01,), (4, 5), quick=True, workers=1, progress=False)
+    assert [(p.nmax, p.done) for p in points] == [(4, False), (5, True)]
+    assert points[0].failed == "RuntimeError: solver missed its tolerance"
+    text = open(tmp_path / "scaling.md").read()
+    assert "g = 0.01, n_max = 4 (failed: RuntimeError: solver missed its tolerance)" in text
+    assert [r["status"] for r in _csv(tmp_path / "scaling_runs.csv")] == ["failed", "done"]
+    # a rerun does not retry a recorded failure
+    monkeypatch.setattr(RR, "execute", lambda *a, **k: pytest.fail("reran a run"))
+    S.build_scaling(str(tmp_path), (0.01,), (4, 5), quick=True, workers=1, progress=False)

@@ -59,21 +59,26 @@ FULL_G = (0.001, 0.01, 0.1, 1.0)
 FULL_NMAX = (16, 32, 64, 128)
 QUICK_G = (0.01, 1.0)
 QUICK_NMAX = (4, 6, 8)
+#: suffix of the cache file that records a failed run (its reason; delete it to retry the run)
+FAILED = ".failed"
 
 
 def run_parameters(g, nmax, quick=False) -> dict:
-    """Chains, measured trajectories and burn-in of the study's run at (g, n_max): a fixed rule
-    (deterministic cache keys) for a relative error of Γ_stat at shell 1 of about 2% (n_max 16),
-    3–4% (32), 5% (64, and 128 at the smallest g) and 7% (128, the other g)."""
+    """Chains, measured trajectories, burn-in and HMC mass of the study's run at (g, n_max): a fixed
+    rule (deterministic cache keys) for a relative error of Γ_stat at shell 1 of about 2% (n_max 16),
+    3–4% (32), 5% (64, and 128 at the smallest g) and 7% (128, the other g). The mass is the SCSA's
+    (the sampler's default) except at n_max >= 128, where it is the SCE's: the screened lattice solve
+    behind the SCSA mass misses its tolerance there (g = 0.001). The chain is exact for either mass."""
+    mass = "sce" if nmax >= 128 else "scsa"
     if quick:
-        return dict(chains=3, trajectories=30, burn_in=10)
+        return dict(chains=3, trajectories=30, burn_in=10, mass=mass)
     if nmax <= 16:
-        return dict(chains=8, trajectories=300, burn_in=50)
+        return dict(chains=8, trajectories=300, burn_in=50, mass=mass)
     if nmax <= 32:
-        return dict(chains=6, trajectories=80, burn_in=25)
+        return dict(chains=6, trajectories=80, burn_in=25, mass=mass)
     if nmax <= 64 or g <= min(FULL_G):
-        return dict(chains=4, trajectories=60, burn_in=20)
-    return dict(chains=4, trajectories=30, burn_in=15)
+        return dict(chains=4, trajectories=60, burn_in=20, mass=mass)
+    return dict(chains=4, trajectories=30, burn_in=15, mass=mass)
 
 
 def study_plan(gs, nmaxs, *, quick=False, seed=2024) -> list:
@@ -83,7 +88,7 @@ def study_plan(gs, nmaxs, *, quick=False, seed=2024) -> list:
     gs = sorted(set(float(g) for g in gs))
     nmaxs = sorted(set(int(n) for n in nmaxs))
     order = [(gs[0], n) for n in nmaxs] + [(g, n) for n in nmaxs for g in gs[1:]]
-    return [RR.sample_run(g, n, seed=int(seed), mass="scsa", role="scaling", **run_parameters(g, n, quick))
+    return [RR.sample_run(g, n, seed=int(seed), role="scaling", **run_parameters(g, n, quick))
             for g, n in order]
 
 
@@ -98,6 +103,9 @@ def load_points(runs, cache_dir):
             p.meta = json.loads(read_checked(os.path.join(cache_dir, k + ".json")))
             p.res = RR.load_result(os.path.join(cache_dir, k + ".npz"))
             analyse_point(p, cache_dir)
+        elif os.path.exists(os.path.join(cache_dir, k + FAILED)):
+            with open(os.path.join(cache_dir, k + FAILED)) as fh:
+                p.failed = fh.read().strip()
         pts.append(p)
     return pts
 
@@ -126,8 +134,14 @@ def build_scaling(outdir, gs, nmaxs, *, quick=False, workers=1, seed=2024, progr
         executor, closer = make_executor(workers, None)
     try:
         for r in runs:
-            if not RR._cached(cache, RR.run_key(r)):
-                RR.execute([r], cache, executor, parallel=False, progress=progress)
+            k = RR.run_key(r)
+            if not RR._cached(cache, k) and not os.path.exists(os.path.join(cache, k + FAILED)):
+                try:
+                    RR.execute([r], cache, executor, parallel=False, progress=progress)
+                except (ArithmeticError, RuntimeError, ValueError) as e:  # reported; the others still run
+                    with open(os.path.join(cache, k + FAILED), "w") as fh:
+                        fh.write(f"{type(e).__name__}: {e}")
+                    sys.stderr.write(f"validation.report: scaling run g = {r.g:g}, n_max = {r.nmax} failed: {e}\n")
                 if not quick:
                     write_report(outdir, runs, gs, nmaxs, list(argv), time.perf_counter() - t0, quick)
         points = write_report(outdir, runs, gs, nmaxs, list(argv), time.perf_counter() - t0, quick)

@@ -101,6 +101,7 @@ class Point:
     res: object = None
     meta: dict | None = None
     theory: dict | None = None
+    failed: str = ""   # why the run failed ("" if it did not)
 
     @property
     def done(self) -> bool:

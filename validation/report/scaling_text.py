@@ -28,17 +28,18 @@ def write_tables(outdir, points):
     rows = []
     for p in points:
         if not p.done:
-            rows.append([f"{p.g:g}", p.nmax, p.run.p["chains"], p.run.p["trajectories"], p.run.p["burn_in"]]
-                        + [""] * 9 + ["missing", RR.run_key(p.run)])
+            rows.append([f"{p.g:g}", p.nmax, p.run.p["mass"], p.run.p["chains"], p.run.p["trajectories"],
+                         p.run.p["burn_in"]] + [""] * 9 + ["failed" if p.failed else "missing", RR.run_key(p.run)])
             continue
         G, E = p.gamma()
         r = p.res
-        rows.append([f"{p.g:g}", p.nmax, p.run.p["chains"], p.run.p["trajectories"], p.run.p["burn_in"],
+        rows.append([f"{p.g:g}", p.nmax, p.run.p["mass"], p.run.p["chains"], p.run.p["trajectories"],
+                     p.run.p["burn_in"],
                      f"{r.acceptance:.3f}", f"{r.eps:.4g}", int(r.nleap), f"{r.tau_int[0]:.3f}",
                      f"{r.tau_int_err[0]:.3f}", f"{G[0]:.6g}", f"{E[0]:.3g}", f"{E[0] / G[0]:.4f}",
                      f"{p.meta['wall_seconds']:.1f}", "done", RR.run_key(p.run)])
     write_csv(os.path.join(outdir, "scaling_runs.csv"),
-              ["g", "nmax", "chains", "trajectories", "burn_in", "acceptance", "eps", "nleap", "tau1",
+              ["g", "nmax", "mass", "chains", "trajectories", "burn_in", "acceptance", "eps", "nleap", "tau1",
                "tau1_err", "gamma1", "gamma1_err", "rel_err1", "chain_seconds", "status", "key"], rows)
     shells, acc = [], []
     for p in done:
@@ -173,7 +174,8 @@ def report_text(points, gs, nmaxs, argv, elapsed, quick):
           f"the chains' own {cpu:.0f} s), finished {first} – {last} UTC; this invocation {elapsed:.0f} s."]
     if missing:
         L.append("Missing (not run within the budget; rerun the command to resume): "
-                 + "; ".join(f"g = {p.g:g}, n_max = {p.nmax}" for p in missing) + ".")
+                 + "; ".join(f"g = {p.g:g}, n_max = {p.nmax}" + (f" (failed: {p.failed})" if p.failed else "")
+                             for p in missing) + ".")
     if not quick:
         L += ["", "Budget: about 25 CPU-min of an unloaded core on one worker (`--workers 1`, `nice -n 5`, on "
               "a shared 2-core machine), i.e. relative errors of Γ_stat at shell 1 of 2–7% (table below), "
@@ -182,7 +184,8 @@ def report_text(points, gs, nmaxs, argv, elapsed, quick):
               "|n|²-class averaging matrix alone would need 23 GB (22026 classes × 131841 modes). The chain seconds "
               "below are wall-clock seconds of the chains on the shared machine."]
     L += ["", "## Method", "",
-          "Statics: exact Hybrid Monte Carlo of exp(−2E) (`validation.sample`: SCSA mass, ε tuned in the "
+          "Statics: exact Hybrid Monte Carlo of exp(−2E) (`validation.sample`: SCSA mass — the SCE's at n_max = 128, where the screened lattice solve "
+          "behind the SCSA mass misses its tolerance at g = 0.001 — ε tuned in the "
           "burn-in and frozen; fixed chains × trajectories per (g, n_max), see `scaling_runs.csv`); "
           "Γ_stat = 1/(2⟨|ξ|²⟩) per shell round|n| = n with the chains' standard error. Theories: the "
           "first-order SCE (eq:disc integ eq) and the screened theory (SCSA) solved on the same box "
@@ -202,13 +205,14 @@ def report_text(points, gs, nmaxs, argv, elapsed, quick):
           "smallest g (g n/√(π/2) <= 0.03)."]
     # τ and errors
     L += ["", "## Runs: shell-1 error and integrated autocorrelation time τ₁", "",
-          "| g | n_max | chains × traj. (+burn-in) | acceptance | ε | L | Γ_stat(1) | rel. err. | τ₁ | chain s |",
-          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+          "| g | n_max | mass | chains × traj. (+burn-in) | acceptance | ε | L | Γ_stat(1) | rel. err. | τ₁ "
+          "| chain s |",
+          "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for p in points:
         q = p.run.p
-        head = f"| {p.g:g} | {p.nmax} | {q['chains']} × {q['trajectories']} (+{q['burn_in']}) |"
+        head = f"| {p.g:g} | {p.nmax} | {q['mass']} | {q['chains']} × {q['trajectories']} (+{q['burn_in']}) |"
         if not p.done:
-            L.append(head + " missing | | | | | | |")
+            L.append(head + (" failed" if p.failed else " missing") + " | | | | | | |")
             continue
         G, E = p.gamma()
         r = p.res
