@@ -49,7 +49,8 @@ def test_quick_study_writes_its_files(study):
     h = S.headline(points)
     assert (h.g, h.nmax) == (min(S.QUICK_G), max(S.QUICK_NMAX))
     v, e = h.eta("SCSA")
-    assert f"**η = {v:.3f} ± {e:.3f}**" in text
+    syst = (np.ptp([v, h.eta("raw")[0], h.eta("SCE")[0]])) / 2
+    assert f"**η = {v:.3f} ± {e:.3f} (stat.) ± {syst:.3f} (syst.)**" in text
     for name, *_ in S.PUBLISHED_ETA:
         assert name in text
 

@@ -269,13 +269,26 @@ def report_text(points, gs, nmaxs, argv, elapsed, quick):
         vr, er = h.eta("raw")
         ve, ee = h.eta("SCE")
         lo, hi = fit_range(h.nmax)
-        sig1 = (1.0 - v) / e if e > 0 else math.inf
-        sigs = (v - ETA_SCSA) / e if e > 0 else math.inf
+        syst = (max(v, vr, ve) - min(v, vr, ve)) / 2.0   # the cut-off treatment's spread
+        big = max((p for p in done if p.g == max(q.g for q in done)), key=lambda p: p.nmax) \
+            if max(p.g for p in done) > h.g else None
+        tot = math.hypot(e, syst)
+        sig1 = (1.0 - v) / tot if tot > 0 else math.inf
         L.append(f"η estimate (g = {h.g:g}, n_max = {h.nmax}, shells {lo}–{hi}, SCSA-referenced): "
-                 f"**η = {_fmt(v, e)}** (raw {_fmt(vr, er)}, SCE-referenced {_fmt(ve, ee)}; the spread "
-                 f"of the three is the systematic error of the cut-off treatment). The SCE's η = 1 is "
-                 f"{sig1:.1f} standard errors away; the SCSA's 0.821 is {sigs:+.1f}.")
-        L += ["", _verdict(h, done, v, e, sig1)]
+                 f"**η = {v:.3f} ± {e:.3f} (stat.) ± {syst:.3f} (syst.)**, the systematic error half the "
+                 f"spread of the three treatments of the cut-off (raw {_fmt(vr, er)}, SCSA-referenced "
+                 f"{_fmt(v, e)}, SCE-referenced {_fmt(ve, ee)}); the statistical error is a jackknife over "
+                 f"{h.run.p['chains']} chains, itself uncertain by about 1/√(2({h.run.p['chains']} − 1)). "
+                 f"With both errors combined ({tot:.3f}) the SCE's η = 1 is {sig1:.1f} standard errors away; "
+                 "the published values lie at (in combined standard errors, + above this estimate): "
+                 + ", ".join(f"{name} {val:.3f}{f'({round(err * 1000)})' if err else ''} "
+                             f"{(val - v) / math.hypot(tot, err or 0.0):+.1f}σ"
+                             for name, val, err, _ in PUBLISHED_ETA) + "."
+                 + " The larger g do not measure η: their fit range is not in the nonlinear regime"
+                 + (f" (at g = {big.g:g}, n_max = {big.nmax} the raw estimate is {big.eta('raw')[0]:.2f}, the "
+                    f"linear model's being 0)" if big is not None else "")
+                 + ", so a theory-referenced estimate there returns mostly the reference's own η.")
+        L += ["", _verdict(h, done, v, tot, sig1)]
         L.append("")
         for g in sorted(gs):
             pts = [p for p in done if p.g == g]
