@@ -99,7 +99,7 @@ def draw(outdir, points, gs, nmaxs):
             ax.legend()
     _save(plt, fig, os.path.join(outdir, "scaling_error.png"))
     # local exponent per g and n_max with both theories (top); the data's exponent with each theory's
-    # lattice distortion removed, x_sim − x_theory + (4 − η_theory) (bottom)
+    # lattice distortion removed, x_sim − x_theory + (4 − η_theory), shells n <= n_max/2 (bottom)
     fig, axes = plt.subplots(2, len(gs), figsize=(3.0 * len(gs), 5.6), squeeze=False)
     for j, g in enumerate(sorted(gs)):
         top, bot = axes[0, j], axes[1, j]
@@ -111,8 +111,9 @@ def draw(outdir, points, gs, nmaxs):
             for nm, mk in (("SCE", "v"), ("SCSA", "^")):
                 xt = local_exponent(p.theory[nm])
                 top.plot(n, xt, color=c, **THEORY_STYLE[nm], label=f"{nm} lattice" if p is pts[-1] else None)
-                bot.errorbar(n * (1.0 + 0.03 * (nm == "SCE")), x - xt + 4.0 - THEORY_ETA[nm], xe, marker=mk,
-                             ls="none", color=c, label=f"via {nm}, n_max = {p.nmax}")
+                m = n <= p.nmax // 2   # beyond, the shells' errors swamp the panel
+                bot.errorbar(n[m] * (1.0 + 0.03 * (nm == "SCE")), (x - xt)[m] + 4.0 - THEORY_ETA[nm], xe[m],
+                             marker=mk, ls="none", color=c, label=f"via {nm}, n_max = {p.nmax}")
         for ax in (top, bot):
             ax.axhline(3.0, color="k", lw=0.6, ls=":", label="3 (η = 1, SCE)")
             ax.axhline(4.0 - ETA_SCSA, color="r", lw=0.6, ls=":", label="4 − 0.821 (SCSA)")
@@ -123,7 +124,7 @@ def draw(outdir, points, gs, nmaxs):
         top.set_ylim(2.0, 4.8)
         bot.set_ylim(2.4, 4.4)
         top.set_ylabel("d ln Γ_stat / d ln n")
-        bot.set_ylabel("x_sim − x_theory + 4 − η_theory")
+        bot.set_ylabel("x_sim − x_theory + 4 − η_theory  (n <= n_max/2)")
         if j == 0:
             top.legend(loc="upper right", fontsize=5, ncol=2)
             bot.legend(loc="upper right", fontsize=5, ncol=2)
