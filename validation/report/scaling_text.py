@@ -178,12 +178,15 @@ def report_text(points, gs, nmaxs, argv, elapsed, quick):
                  + "; ".join(f"g = {p.g:g}, n_max = {p.nmax}" + (f" (failed: {p.failed})" if p.failed else "")
                              for p in missing) + ".")
     if not quick:
-        L += ["", "Budget: about 25 CPU-min of an unloaded core on one worker (`--workers 1`, `nice -n 5`, on "
-              "a shared 2-core machine), i.e. relative errors of Γ_stat at shell 1 of 2–7% (table below), "
-              "not 1%: a 1% error at n_max = 128 needs about an hour of CPU per g. n_max = 256 is not run: "
-              "one trajectory there costs about 4× one at n_max = 128, and the sampler's dense "
-              "|n|²-class averaging matrix alone would need 23 GB (22026 classes × 131841 modes). The chain seconds "
-              "below are wall-clock seconds of the chains on the shared machine."]
+        rel = [p.res.shell_gamma_static_err[0] / p.res.shell_gamma_static[0] for p in done]
+        span = f"{min(rel):.1%}–{max(rel):.1%}" if rel else "–"
+        L += ["", "Budget: planned at about 25 CPU-min of an unloaded core on one worker (`--workers 1`, "
+              "`nice -n 5`; the per-trajectory costs measured on this machine), run on a shared, loaded 2-core "
+              f"machine; relative errors of Γ_stat at shell 1 of {span} (table below), not 1%: a 1% error at "
+              "n_max = 128 needs about an hour of CPU per g. n_max = 256 is not run: one trajectory there "
+              "costs about 4× one at n_max = 128, and the sampler's dense |n|²-class averaging matrix alone "
+              "would need 23 GB (22026 classes × 131841 modes). The chain seconds below are wall-clock "
+              "seconds of the chains on the shared machine."]
     L += ["", "## Method", "",
           "Statics: exact Hybrid Monte Carlo of exp(−2E) (`validation.sample`: SCSA mass — the SCE's at n_max = 128, where the screened lattice solve "
           "behind the SCSA mass misses its tolerance at g = 0.001 — ε tuned in the "
@@ -224,7 +227,8 @@ def report_text(points, gs, nmaxs, argv, elapsed, quick):
         lo, hi = min(taus, key=lambda t: t[1]), max(taus, key=lambda t: t[1])
         L += ["", f"τ₁ ranges over {lo[1]:.2f} (g = {lo[0].g:g}, n_max = {lo[0].nmax}) – {hi[1]:.2f} "
               f"(g = {hi[0].g:g}, n_max = {hi[0].nmax}): a factor {hi[1] / lo[1]:.2f} across the study "
-              f"({'within' if hi[1] / lo[1] <= 2 else 'beyond'} a factor 2)."]
+              f"({'within' if hi[1] / lo[1] <= 2 else 'beyond'} a factor 2); per g, max/min over n_max: "
+              + ", ".join(f"{factor:.2f} (g = {g:g})" for g, factor in _tau_factors(done)) + "."]
     # theory errors at shell 1
     L += ["", "## The theories' error at shell 1 against n_max", "",
           "Γ_theory/Γ_stat − 1 at shell 1 ([scaling_error.png](scaling_error.png); per shell: "
@@ -279,7 +283,8 @@ def report_text(points, gs, nmaxs, argv, elapsed, quick):
                  f"**η = {v:.3f} ± {e:.3f} (stat.) ± {syst:.3f} (syst.)**, the systematic error half the "
                  f"spread of the three treatments of the cut-off (raw {_fmt(vr, er)}, SCSA-referenced "
                  f"{_fmt(v, e)}, SCE-referenced {_fmt(ve, ee)}); the statistical error is a jackknife over "
-                 f"{h.run.p['chains']} chains, itself uncertain by about 1/√(2({h.run.p['chains']} − 1)). "
+                 f"{h.run.p['chains']} chains, itself uncertain by about 1/√(2(R − 1)) = "
+                 f"{1 / math.sqrt(2 * (h.run.p['chains'] - 1)):.0%}. "
                  f"With both errors combined ({tot:.3f}) the SCE's η = 1 is {sig1:.1f} standard errors away; "
                  "the published values lie at (in combined standard errors, + above this estimate): "
                  + ", ".join(f"{name} {val:.3f}{f'({round(err * 1000)})' if err else ''} "
@@ -299,6 +304,16 @@ def report_text(points, gs, nmaxs, argv, elapsed, quick):
                          + "; SCSA " + ", ".join(f"{_pct(*p.shell1_error('SCSA'))} (n_max {p.nmax})" for p in pts)
                          + ".")
     return "\n".join(L) + "\n"
+
+
+def _tau_factors(done):
+    """(g, max τ₁ / min τ₁ over the finished n_max) per g with at least two finite τ₁."""
+    out = []
+    for g in sorted({p.g for p in done}):
+        t = [p.res.tau_int[0] for p in done if p.g == g and np.isfinite(p.res.tau_int[0])]
+        if len(t) >= 2:
+            out.append((g, max(t) / min(t)))
+    return out
 
 
 def _verdict(h, done, eta, eta_err, sig1) -> str:
