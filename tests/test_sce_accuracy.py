@@ -108,7 +108,7 @@ def test_interpolation_in_ln_g_and_ln_nmax_against_a_hand_computed_value():
 
 @pytest.mark.parametrize("g, nmax, lattice, word", [
     (0.005, 20, "box", "g = 0.005 is outside"), (6.0, 20, "box", "g = 6 is outside"),
-    (0.0, 20, "box", "g = 0 is outside"), (0.1, 30, "box", "n_max = 30 is outside"),
+    (0.0, 20, "box", "g = 0 is outside"), (0.1, 200, "box", "n_max = 200 is outside"),
     (0.1, 10, "box", "n_max = 10 is outside"), (0.1, math.inf, "box", "n_max = ∞"),
     (0.1, 20, "disk", "disk lattice"), (0.1, 20, None, "continuous-only")])
 def test_outside_the_measured_range_is_not_measured(g, nmax, lattice, word):
