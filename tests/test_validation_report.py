@@ -13,6 +13,7 @@ itself, end to end in a subprocess.
 from __future__ import annotations
 
 import csv
+import importlib
 import math
 import os
 import re
@@ -437,3 +438,115 @@ def test_damaged_cache_entry_is_reported_and_recomputed(tiny_report, tmp_path, c
     for nm in ("table_statics.csv", "table_dynamics.csv"):
         with open(os.path.join(tiny_report, nm)) as a, open(os.path.join(out, nm)) as b:
             assert a.read() == b.read(), nm
+
+
+# ------------------------------------------------------------------------------------------
+# the largest scale from exact equilibrium starts, and the paper's plain-grid method
+def test_equilibrium_plan_rule():
+    PL = importlib.import_module("validation.report.plan")
+
+    runs = PL.plan((0.05, 0.5), 20)
+    dyn = {r.g: r for r in runs if r.role == "dynamics"}
+    assert "equilibrium" not in dyn[0.05].p and dyn[0.05].p["burn_in"] > 0
+    p = dyn[0.5].p
+    assert p["burn_in"] == 0.0 and p["realizations"] == PL.EQUILIBRIUM_REALIZATIONS
+    assert p["time"] == pytest.approx(PL.EQUILIBRIUM_DURATION / PL.gamma_1(0.5, 20), rel=1e-15)
+    assert dict(p["equilibrium"]) == dict(burn_in=PL.EQUILIBRIUM_BURN_IN, seed=2024 + 1000 + 2, mass="scsa")
+    # Γ_1 is the SCE rate of the |n|² = 1 modes
+    from sce.lattice import solve_lattice
+    assert PL.gamma_1(0.5, 20) == pytest.approx(float(solve_lattice(0.5, 20).gamma(1, 0)), rel=1e-9)
+    # the plain-grid runs: the paper's grid only, euler on the aliased grid at the dynamics' dt
+    plain = [r for r in runs if r.role == "plain grid"]
+    assert [r.g for r in plain] == [0.05]
+    assert plain[0].p["integrator"] == "euler" and plain[0].p["dealias"] == "aliased"
+    assert plain[0].p["dt"] == dyn[0.05].p["dt"]
+    assert not [r for r in PL.plan((0.05,), 8) if r.role == "plain grid"]
+    # a smaller --equilibrium-from moves g = 0.05 to the equilibrium rule, with a stated cost
+    r = next(r for r in PL.plan((0.05,), 20, equilibrium_g=0.01) if r.role == "dynamics")
+    assert "equilibrium" in r.p
+    assert PL.equilibrium_cost(0.05, 20) == pytest.approx(PL.projected_cost([r]), rel=1e-12)
+
+
+def test_equilibrium_run_starts_from_the_samplers_states(tmp_path):
+    """The run's initial states are the final states of an independent validation.sample call with
+    the same parameters (one chain per realization), and nothing is burnt in."""
+    import validation
+    from validation.api import coarse_dt
+
+    r = RR.langevin_run(0.5, 3, time=0.5, burn_in=0.0, realizations=3, seed=5, dt=coarse_dt(0.5, 3),
+                        max_lag=0.25, equilibrium=dict(burn_in=20, seed=7, mass="scsa"))
+    states = RR.equilibrium_states(r, InlineExecutor(), str(tmp_path / "st"))
+    ref = validation.sample(0.5, 3, chains=3, trajectories=1, burn_in=20, seed=7, mass="scsa")
+    assert np.array_equal(states["states"], ref.states)
+    res, meta = RR.execute([r], str(tmp_path / "c"), InlineExecutor(), parallel=False, progress=False)[RR.run_key(r)]
+    assert res.burn_in_steps == 0 and meta["resolved"]["equilibrium"]["seed"] == 7
+    direct = validation.simulate(0.5, 3, time=0.5, realizations=3, seed=5, dt=coarse_dt(0.5, 3), max_lag=0.25,
+                                 initial=states)
+    assert np.array_equal(res.class_variance, direct.n2class.variance)
+    # the equilibrium parameters are part of the key
+    r2 = RR.langevin_run(0.5, 3, time=0.5, burn_in=0.0, realizations=3, seed=5, dt=coarse_dt(0.5, 3),
+                         max_lag=0.25, equilibrium=dict(burn_in=20, seed=8, mass="scsa"))
+    assert RR.run_key(r2) != RR.run_key(r)
+    with pytest.raises(ValueError, match="burn-in"):
+        RR.langevin_run(0.5, 3, time=0.5, burn_in=1.0, realizations=3, seed=5, equilibrium=dict(burn_in=20, seed=8,
+                                                                                                 mass="scsa"))
+
+
+def _ns(**kw):
+    from types import SimpleNamespace
+    return SimpleNamespace(**kw)
+
+
+def test_largest_scale_ratio_and_departure_exact():
+    """A C(t) that is exactly e^(−Γ' t): departure = e^(2(1 − Γ'/Γ)) − 1 at t = 2/Γ (Γ from HMC)."""
+    t = np.linspace(0.0, 5.0, 5001)
+    gp, gh = 0.8, 1.0
+    L = _ns(classes=np.array([1, 2]), class_gamma_dynamic=np.array([0.8, 3.0]),
+            class_gamma_dynamic_err=np.array([0.05, 0.1]), lags=t,
+            class_C=np.stack([np.exp(-gp * t), np.exp(-3 * t)], 1), class_C_err=np.full((t.size, 2), 0.01),
+            realizations=20, steps=1000, dt=0.01)
+    H = _ns(classes=np.array([1, 2]), class_gamma_static=np.array([gh, 3.1]),
+            class_gamma_static_err=np.array([0.02, 0.05]))
+    ls = AN._largest(L, {"resolved": {"equilibrium": {}}}, H)
+    assert ls.equilibrium and ls.realizations == 20 and ls.duration == pytest.approx(10.0)
+    assert ls.ratio.value[0] == pytest.approx(0.8, rel=1e-15)
+    assert ls.ratio.err[0] == pytest.approx(0.8 * math.hypot(0.05 / 0.8, 0.02), rel=1e-12)
+    assert ls.departure.value[0] == pytest.approx(math.exp(2 * (1 - gp / gh)) - 1, rel=1e-6)
+    C2 = math.exp(-2 * gp / gh)
+    assert ls.departure.err[0] == pytest.approx(math.e**2 * math.hypot(0.01, 2 * C2 * 0.02), rel=1e-6)
+    assert AN._largest(L, {}, None) is None
+
+
+def test_plain_grid_deviation():
+    P = _ns(dt=1e-3, shell_gamma_static=np.array([1.1, 4.0]), shell_gamma_static_err=np.array([0.1, 0.2]))
+    H = _ns(shell_gamma_static=np.array([1.0, 5.0]), shell_gamma_static_err=np.array([0.01, 0.05]))
+    pg = AN._plain(P, H)
+    assert np.allclose(pg.deviation.value, [0.1, -0.2], rtol=1e-14)
+    assert np.allclose(pg.deviation.err, [math.hypot(0.1, 1.1 * 0.01), math.hypot(0.2 / 5, 4 * 0.05 / 25)], rtol=1e-14)
+
+
+def test_tiny_report_largest_scale_section(tiny_report):
+    """g = 5 of the tiny report runs the equilibrium path: its § 4b row equals table_largest.csv,
+    which equals Γ_dyn (Langevin) over Γ_stat (HMC) of table_dynamics / the HMC run."""
+    md = open(os.path.join(tiny_report, "report.md")).read()
+    assert "## 4b." in md
+    rows = _csv(os.path.join(tiny_report, "table_largest.csv"))
+    by_g = {float(r["g"]): r for r in rows}
+    assert int(by_g[5.0]["equilibrium_start"]) == 1 and int(by_g[0.5]["equilibrium_start"]) == 0
+    for g, r in by_g.items():
+        d = next(x for x in _csv(os.path.join(tiny_report, "table_dynamics.csv"))
+                 if float(x["g"]) == g and int(x["n2"]) == 1)
+        assert float(r["gamma_dyn"]) == float(d["gamma_dyn"])
+        assert float(r["ratio_dyn_stat"]) == pytest.approx(float(r["gamma_dyn"]) / float(r["gamma_stat_hmc"]), rel=1e-14)
+    tab = _table_rows(md, "| g | start |")
+    assert [float(x[0]) for x in tab] == [0.5, 5.0]
+    for x in tab:
+        m = PM.fullmatch(x[5])
+        q = float(by_g[float(x[0])]["ratio_dyn_stat"])
+        assert m and abs(float(m.group(1)) - q) <= 0.5001 * 10.0**-len(m.group(1).split(".")[1])
+    # a g whose error exceeds the bar is called unresolved, with the cost of the rule in core-hours
+    PL = importlib.import_module("validation.report.plan")
+    for x, g in ((x, float(x[0])) for x in tab):
+        if float(by_g[g]["ratio_dyn_stat_err"]) > 0.10:
+            assert f"g = {g:g}: not resolved" in md
+            assert f"{PL.equilibrium_cost(g, 4) / 3600:.2g} core-hours" in md

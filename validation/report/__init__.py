@@ -41,7 +41,7 @@ from ..engine.runner import InlineExecutor, make_executor
 from . import cache as RR
 from .analysis import QI_MAX_GDT, GResult, analyse
 from .figures import draw_all, n_cont
-from .plan import FIT_WINDOW, FULL_G, FULL_NMAX, MS_PER_UNIT, QUICK_G, QUICK_NMAX, plan, projected_cost
+from .plan import EQUILIBRIUM_G, FIT_WINDOW, FULL_G, FULL_NMAX, MS_PER_UNIT, QUICK_G, QUICK_NMAX, plan, projected_cost
 from .tables import runs_rows, write_tables
 from .text import report_text
 
@@ -52,13 +52,13 @@ PROG = "validation.report"
 
 
 def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, seed=2024,
-                 statics="hmc", progress=True, tiny=False, argv=(), executor=None):
+                 statics="hmc", progress=True, tiny=False, argv=(), executor=None, equilibrium_g=EQUILIBRIUM_G):
     """Run (or load from DIR/cache) the plan, analyse, draw, write the CSVs and DIR/report.md.
     Returns the list of GResult, one per g."""
     t0 = time.perf_counter()
     os.makedirs(outdir, exist_ok=True)
     cache = os.path.join(outdir, "cache")
-    runs = plan(gs, nmax, quick=quick, seed=seed, statics=statics, tiny=tiny)
+    runs = plan(gs, nmax, quick=quick, seed=seed, statics=statics, tiny=tiny, equilibrium_g=equilibrium_g)
     closer = lambda: None  # noqa: E731
     if executor is None:
         executor, closer = make_executor(workers, scheduler)
@@ -70,13 +70,13 @@ def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, se
     results, missing_all = [], {}
     for g in gs:
         g = float(g)
-        lr = next(r for r in runs if r.g == g and r.kind == "langevin")
-        hr = [r for r in runs if r.g == g and r.kind == "hmc"]
-        L, Lm = got[RR.run_key(lr)]
-        H, Hm = got[RR.run_key(hr[0])] if hr else (None, None)
+        of_g = {r.role: got[RR.run_key(r)] for r in runs if r.g == g}
+        L, Lm = of_g["dynamics"]
+        H, Hm = of_g.get("statics", (None, None))
+        P = of_g.get("plain grid", (None, None))[0]
         th, miss, cont = cached_theories(g, nmax, cache, n_cont(nmax))
         missing_all.update(miss)
-        results.append(analyse(g, nmax, regime(g, nmax), L, Lm, H, Hm, th, miss, cont))
+        results.append(analyse(g, nmax, regime(g, nmax), L, Lm, H, Hm, th, miss, cont, P))
     names = [nm for nm in ("SCE", "SCSA") if all(nm in gr.theories for gr in results)]
     missing_names = {nm: why for nm, why in missing_all.items() if nm not in names}
     draw_all(outdir, results, names)
@@ -101,6 +101,10 @@ def add_arguments(p):
     p.add_argument("--seed", type=int, default=2024, help="base seed of the realizations (default 2024)")
     p.add_argument("--statics", choices=["hmc", "langevin"], default="hmc",
                    help="sampler of the statics: exact HMC (default) or the Langevin dynamics runs")
+    p.add_argument("--equilibrium-from", type=float, default=EQUILIBRIUM_G, metavar="G",
+                   help=f"start the dynamics from exact equilibrium states, sized to resolve |n|^2 = 1, at g >= G "
+                        f"(default {EQUILIBRIUM_G:g}; smaller G costs the CPU-hours the report states: use "
+                        "--scheduler)")
     p.add_argument("--dry-run", action="store_true", help="print the plan and its projected cost")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)
@@ -131,16 +135,18 @@ def run(args, argv=()) -> int:
     nmax = args.nmax or (QUICK_NMAX if args.quick or args.tiny else FULL_NMAX)
     if nmax < 2:
         return _fail(f"--nmax must be an integer >= 2, got {nmax}")
+    if not args.equilibrium_from >= 0:
+        return _fail(f"--equilibrium-from must be a number >= 0, got {args.equilibrium_from}")
     if args.workers < 1:
         return _fail(f"--workers must be >= 1, got {args.workers}")
     try:
         if args.dry_run:
-            _print_plan(plan(gs, nmax, quick=args.quick, seed=args.seed, statics=args.statics, tiny=args.tiny),
-                        args.workers)
+            _print_plan(plan(gs, nmax, quick=args.quick, seed=args.seed, statics=args.statics, tiny=args.tiny,
+                             equilibrium_g=args.equilibrium_from), args.workers)
             return 0
         build_report(args.out, gs, nmax, quick=args.quick, workers=args.workers, scheduler=args.scheduler,
                      seed=args.seed, statics=args.statics, progress=not args.no_progress, tiny=args.tiny,
-                     argv=argv)
+                     argv=argv, equilibrium_g=args.equilibrium_from)
     except (ValueError, RuntimeError) as e:
         return _fail(e)
     return 0

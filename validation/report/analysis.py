@@ -18,8 +18,8 @@ from sce.analysis import fit_cubic_quartic, heuristic_A
 
 from ..engine.measure import fit_gamma
 
-__all__ = ["QI_MAX_GDT", "Estimate", "CubicQuarticFit", "Statics", "Dynamics", "TheoryComparison",
-           "GResult", "Preference", "weighted_fit", "exponential_fit", "interp_columns", "analyse",
+__all__ = ["QI_MAX_GDT", "Estimate", "CubicQuarticFit", "Statics", "Dynamics", "LargestScale", "PlainGrid",
+           "TheoryComparison", "GResult", "Preference", "weighted_fit", "exponential_fit", "interp_columns", "analyse",
            "favour", "weighted_mean", "correlation_g"]
 
 #: the initial-rate check −Ċ(0⁺) = Γ_stat is shown only where Γ_stat dt_sample <= this: the 3-point
@@ -90,6 +90,33 @@ class Dynamics:
 
 
 @dataclass(frozen=True)
+class LargestScale:
+    """The |n|² = 1 class measured against the exact equilibrium: Γ_dyn of the Langevin run over
+    Γ_stat of HMC (exact, no time-step bias), and the departure e² C(t) − 1 of C from the single
+    exponential e^(−Γ_stat t) at t = 2/Γ_stat (HMC's Γ_stat). equilibrium: whether the Langevin run
+    started from exact equilibrium states (else from the SCE Gaussian after a burn-in);
+    realizations R and duration T of that run."""
+
+    equilibrium: bool
+    realizations: int
+    duration: float
+    gamma_dyn: Estimate
+    gamma_stat: Estimate
+    ratio: Estimate
+    departure: Estimate
+
+
+@dataclass(frozen=True)
+class PlainGrid:
+    """The paper's numerical method (forward Euler on the plain (2n_max+1)² grid, validation.report.plan
+    .plain_grid_run) against the exact equilibrium: per shell its Γ_stat and Γ_plain/Γ_HMC − 1."""
+
+    dt: float
+    gamma: Estimate
+    deviation: Estimate
+
+
+@dataclass(frozen=True)
 class TheoryComparison:
     """One solved theory beside the simulation: its shell and class harmonic means, the fit to its
     shells, and sim/theory per shell (statics) and per class (dynamics)."""
@@ -123,6 +150,8 @@ class GResult:
     statics: Statics
     dynamics: Dynamics
     theories: dict         # theory name -> TheoryComparison
+    largest: LargestScale | None = None    # None without HMC
+    plain: PlainGrid | None = None         # None where the plain-grid method was not run
 
 
 # ------------------------------------------------------------------------------------------
@@ -242,6 +271,33 @@ def _dynamics(nmax, L) -> Dynamics:
                     weighted_mean(q.value[hi], q.err[hi]), weighted_mean(qi.value, qi.err))
 
 
+def _largest(L, lang_meta, H) -> LargestScale | None:
+    """The |n|² = 1 class of Langevin run L against HMC result H (LargestScale)."""
+    if H is None:
+        return None
+    j = int(np.flatnonzero(np.asarray(L.classes) == 1)[0])
+    jh = int(np.flatnonzero(np.asarray(H.classes) == 1)[0])
+    gd = _est(L, "class_gamma_dynamic", slice(j, j + 1))
+    gs = _est(H, "class_gamma_static", slice(jh, jh + 1))
+    t = np.asarray(L.lags, float)
+    t0 = 2.0 / gs.value
+    C = interp_columns(t, np.asarray(L.class_C, float)[:, j:j + 1], t0)
+    Ce = interp_columns(t, np.asarray(L.class_C_err, float)[:, j:j + 1], t0)
+    # C(t0) with t0 = 2/Γ_stat uncertain through Γ_stat: dC/dt0 ≈ −Γ C, δt0 = t0 δΓ/Γ
+    dep = Estimate(math.e**2 * C - 1.0, math.e**2 * np.hypot(Ce, 2.0 * C * gs.err / gs.value))
+    res = lang_meta.get("resolved", {})
+    return LargestScale("equilibrium" in res, int(L.realizations), float(L.steps) * float(L.dt), gd, gs,
+                        _ratio(gd, gs), dep)
+
+
+def _plain(P, H) -> PlainGrid | None:
+    if P is None or H is None:
+        return None
+    gp, gh = _est(P, "shell_gamma_static"), _est(H, "shell_gamma_static")
+    return PlainGrid(float(P.dt), gp, Estimate(gp.value / gh.value - 1.0,
+                                               np.hypot(gp.err / gh.value, gp.value * gh.err / gh.value**2)))
+
+
 def _compare(lines, st: Statics, dy: Dynamics) -> TheoryComparison:
     shell = lines.shell_gamma
     cls = lines.class_gamma[dy.select]
@@ -250,13 +306,15 @@ def _compare(lines, st: Statics, dy: Dynamics) -> TheoryComparison:
                             Estimate(dy.gamma_dyn.value / cls, dy.gamma_dyn.err / cls))
 
 
-def analyse(g, nmax, regime, lang, lang_meta, hmc, hmc_meta, theories, missing, continuous) -> GResult:
+def analyse(g, nmax, regime, lang, lang_meta, hmc, hmc_meta, theories, missing, continuous, plain=None) -> GResult:
     """The typed numbers of one g from its Langevin result (dynamics), its HMC result (statics;
-    None for Langevin statics) and the solved theories (name -> TheoryLines)."""
+    None for Langevin statics), the solved theories (name -> TheoryLines) and, where run, the
+    plain-grid Langevin result."""
     st = _statics(g, nmax, lang, hmc)
     dy = _dynamics(nmax, lang)
     comp = {name: _compare(th, st, dy) for name, th in theories.items()}
-    return GResult(g, nmax, regime, lang, lang_meta, hmc, hmc_meta, missing, continuous, st, dy, comp)
+    return GResult(g, nmax, regime, lang, lang_meta, hmc, hmc_meta, missing, continuous, st, dy, comp,
+                   _largest(lang, lang_meta, hmc), _plain(plain, hmc))
 
 
 def correlation_g(results):

@@ -33,6 +33,7 @@ from types import SimpleNamespace
 import sce
 
 from ..api import build_spec, simulate
+from ..sampling import sample
 from ..engine import sampler
 from ..engine.runner import (CorruptFileError, load_arrays, progress_bar, read_checked, remove_checkpoint,
                              save_arrays, write_checked)
@@ -56,11 +57,21 @@ class Run:
 
 
 def langevin_run(g, nmax, *, time, burn_in, realizations, seed, max_lag=None, dt=None,
-                 fit_window=(0.0, 2.0), role="dynamics") -> Run:
+                 fit_window=(0.0, 2.0), role="dynamics", integrator="etd", dealias="exact",
+                 equilibrium=None) -> Run:
+    """A `validation.simulate` run. equilibrium: None (start from the SCE Gaussian state, then
+    burn in), or the sampler that draws one exact equilibrium state per realization
+    (``validation.sample``: a dict of its chains' burn_in, seed and mass; one chain per
+    realization, its final state; burn_in of the Langevin run must then be 0)."""
     p = dict(time=float(time), burn_in=float(burn_in), realizations=int(realizations),
-             seed=int(seed), integrator="etd", dealias="exact", batch=1,
+             seed=int(seed), integrator=integrator, dealias=dealias, batch=1,
              fit_window=tuple(float(x) for x in fit_window),
              max_lag=None if max_lag is None else float(max_lag), dt=dt)
+    if equilibrium is not None:
+        if float(burn_in) != 0.0:
+            raise ValueError("a run started from equilibrium states has no burn-in")
+        p["equilibrium"] = tuple(sorted(dict(burn_in=int(equilibrium["burn_in"]), seed=int(equilibrium["seed"]),
+                                             mass=str(equilibrium["mass"])).items()))
     return Run("langevin", float(g), int(nmax), tuple(sorted(p.items())), role)
 
 
@@ -90,6 +101,8 @@ def resolved(run: Run) -> dict:
             integrator=p["integrator"], dealias=p["dealias"], batch=p["batch"], burn_in=p["burn_in"],
             max_lag=p["max_lag"]))
         spec["fit_window"] = list(p["fit_window"])
+        if p.get("equilibrium") is not None:  # absent from the keys of runs that burn in
+            spec["equilibrium"] = dict(p["equilibrium"])
     elif run.kind == "hmc":
         spec = dict(g=run.g, nmax=run.nmax, **p)
     else:
@@ -162,16 +175,31 @@ def _cached(cache_dir: str, key: str) -> bool:
         return False
 
 
+def equilibrium_states(run, executor, checkpoint) -> dict:
+    """The initial states of a run started from equilibrium (`langevin_run`): realization r starts
+    from the final state of HMC chain r (``validation.sample``, its burn-in tuned, one measured
+    trajectory), checkpointed in `checkpoint`."""
+    q = dict(run.p["equilibrium"])
+    res = sample(run.g, run.nmax, chains=run.p["realizations"], trajectories=1, burn_in=q["burn_in"],
+                 seed=q["seed"], mass=q["mass"], executor=executor, checkpoint=checkpoint)
+    return dict(states=res.states, g=res.g, nmax=res.nmax, dealias=res.dealias, seed=res.seed)
+
+
 def _drive_langevin(run, key, cache_dir, executor, board):
     p = run.p
     ck = os.path.join(cache_dir, key + ".ckpt")
+    initial = None
+    if p.get("equilibrium") is not None:
+        initial = equilibrium_states(run, executor, os.path.join(cache_dir, key + ".states.ckpt"))
     res = simulate(run.g, run.nmax, dt=p["dt"], time=p["time"], realizations=p["realizations"],
                    seed=p["seed"], integrator=p["integrator"], dealias=p["dealias"],
                    batch=p["batch"], burn_in=p["burn_in"], max_lag=p["max_lag"],
-                   fit_window=p["fit_window"], executor=executor, checkpoint=ck,
+                   fit_window=p["fit_window"], executor=executor, checkpoint=ck, initial=initial,
                    progress=lambda units: board.set(key, units))
     save_arrays(os.path.join(cache_dir, key + ".npz"), flat_record(res))
     remove_checkpoint(ck)
+    if initial is not None:
+        remove_checkpoint(os.path.join(cache_dir, key + ".states.ckpt"))
     board.finish(key)
     return dict(wall_seconds=res.wall_seconds, elapsed_seconds=res.elapsed_seconds,
                 dt=res.dt, steps=res.steps, burn_in_steps=res.burn_in_steps)

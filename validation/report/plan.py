@@ -5,12 +5,16 @@ The plan is deterministic: every run's resolved parameters define its cache key
 """
 from __future__ import annotations
 
+import numpy as np
+
 from ..api import coarse_dt
 from . import cache as RR
 from ..engine.integrators import tau_max
+from ..engine.lattice import gamma_sce
 
-__all__ = ["QUICK_G", "QUICK_NMAX", "FULL_G", "FULL_NMAX", "FIT_WINDOW", "MS_PER_UNIT", "plan",
-           "projected_cost"]
+__all__ = ["QUICK_G", "QUICK_NMAX", "FULL_G", "FULL_NMAX", "FIT_WINDOW", "MS_PER_UNIT", "EQUILIBRIUM_G",
+           "EQUILIBRIUM_REALIZATIONS", "EQUILIBRIUM_DURATION", "EQUILIBRIUM_BURN_IN", "PLAIN_GRID_G", "plan",
+           "gamma_1", "equilibrium_dynamics", "plain_grid_run", "equilibrium_cost", "projected_cost"]
 
 QUICK_G = (0.05, 0.5, 5.0)
 QUICK_NMAX = 8
@@ -23,46 +27,112 @@ FIT_WINDOW = (0.0, 2.0)   # Γ_dyn fit window, units of 1/Γ_stat (the simulator
 #: Other n_max scale it by the grid area (4 n_max + 1)², with a floor of 0.3 (Python overhead).
 MS_PER_UNIT = {"langevin": 1.0, "hmc": 0.5}
 
+#: g >= EQUILIBRIUM_G (full report): the dynamics run starts from exact equilibrium states (one HMC
+#: chain per realization), R = EQUILIBRIUM_REALIZATIONS realizations of duration
+#: EQUILIBRIUM_DURATION/Γ_1 (Γ_1 the SCE lattice rate of |n|² = 1, which overestimates the measured
+#: rate, so a realization spans at least that many decay times). Sized for a standard error <= 0.10
+#: of Γ_dyn/Γ_stat at |n|² = 1, from the error model s.e.(Γ_dyn)/Γ_dyn ≈ 1.2/sqrt(R T Γ_dyn)
+#: (a pilot of 8 such realizations at g = 0.5, n_max = 20).
+EQUILIBRIUM_G = 0.1
+EQUILIBRIUM_REALIZATIONS = 20
+EQUILIBRIUM_DURATION = 10.0
+#: HMC burn-in trajectories of each chain that draws an initial state (the shell variances'
+#: autocorrelation time is 1–3 trajectories: validation.sample)
+EQUILIBRIUM_BURN_IN = 100
+#: the paper's numerical method (forward Euler on the plain 41 × 41 grid, n_max = 20) is run at
+#: these g and its statics compared with the exact equilibrium
+PLAIN_GRID_G = (0.01, 0.05, 0.1)
 
-def plan(gs, nmax, *, quick=False, seed=2024, statics="hmc", tiny=False):
+
+def plan(gs, nmax, *, quick=False, seed=2024, statics="hmc", tiny=False, equilibrium_g=EQUILIBRIUM_G):
     """The runs of a report: per g a Langevin run (role "dynamics") and, for statics="hmc", an HMC
-    run (role "statics").
+    run (role "statics"); in the full report also the paper's plain-grid method at PLAIN_GRID_G
+    (`plain_grid_run`, role "plain grid").
 
-    Langevin: dt = validation.coarse_dt (its time-step bias of the statics is measured against HMC
-    in the report; docs/numerics.md, "Time-step bias"), R = 4 realizations (one chunk each, so two
-    workers stay busy), burn-in 2 τ_max from the SCE Gaussian state, measured duration T per
-    realization set by a budget S of realization-steps per g (S = 1.2e5 quick, 4e5 full):
-    T = clip(S dt/R − burn-in, T_min, 32) with T_min = 2 (quick) or 1 (full); lags up to
-    min(T/2, 6 τ_max). HMC: 4 chains, 600 (quick) or 2000 (full) trajectories after 50/100
-    burn-in trajectories, leapfrog ε = 0.2, L = 8. Realization seeds: seed + 1000 i for
-    the i-th g, + 1 for its HMC run. tiny: a smoke-test plan (very short runs) for the test suite.
+    Langevin, g < EQUILIBRIUM_G (and every g of a quick or tiny plan): dt = validation.coarse_dt
+    (its time-step bias of the statics is measured against HMC in the report; docs/numerics.md,
+    "Time-step bias"), R = 4 realizations (one chunk each, so two workers stay busy), burn-in
+    2 τ_max from the SCE Gaussian state, measured duration T per realization set by a budget S of
+    realization-steps per g (S = 1.2e5 quick, 4e5 full): T = clip(S dt/R − burn-in, T_min, 32)
+    with T_min = 2 (quick) or 1 (full); lags up to min(T/2, 6 τ_max). g >= equilibrium_g
+    (default EQUILIBRIUM_G) in the full report: `equilibrium_dynamics`. HMC: 4 chains, 600 (quick) or 2000 (full) trajectories
+    after 50/100 burn-in trajectories, leapfrog ε = 0.2, L = 8. tiny: the equilibrium path too, at
+    g >= max(equilibrium_g, 1), with 4 realizations of 4 τ_max and 20 burn-in trajectories per chain. Realization seeds: seed + 1000 i
+    for the i-th g, + 1 for its HMC run, + 2 for the chains of its equilibrium states, + 3 for its
+    plain-grid run. tiny: a smoke-test plan (very short runs) for the test suite.
     """
+    full = not (quick or tiny)
     runs = []
     for i, g in enumerate(gs):
         s = seed + 1000 * i
         dt = coarse_dt(g, nmax)
         burn = 2.0 * tau_max(g)
-        if tiny:
-            T, burn, R = 4.0 * tau_max(g), 2.0 * tau_max(g), 4
+        if full and g >= equilibrium_g:
+            runs.append(equilibrium_dynamics(g, nmax, s, dt))
+        elif tiny and g >= max(equilibrium_g, 1.0):  # the same path, smoke-test sized
+            runs.append(equilibrium_dynamics(g, nmax, s, dt, realizations=4, duration=4.0 * tau_max(g) * gamma_1(g, nmax),
+                                             burn_in=20))
         else:
-            R = 4
-            budget = 1.2e5 if quick else 4e5
-            tmin = 2.0 if quick else 1.0
-            T = min(max(budget * dt / R - burn, tmin), 32.0)
-        max_lag = min(T / 2.0, 6.0 * tau_max(g))
-        runs.append(RR.langevin_run(g, nmax, time=T, burn_in=burn, realizations=R, seed=s, dt=dt,
-                                    max_lag=max_lag, fit_window=FIT_WINDOW, role="dynamics"))
+            if tiny:
+                T, burn, R = 4.0 * tau_max(g), 2.0 * tau_max(g), 4
+            else:
+                R = 4
+                budget = 1.2e5 if quick else 4e5
+                tmin = 2.0 if quick else 1.0
+                T = min(max(budget * dt / R - burn, tmin), 32.0)
+            max_lag = min(T / 2.0, 6.0 * tau_max(g))
+            runs.append(RR.langevin_run(g, nmax, time=T, burn_in=burn, realizations=R, seed=s, dt=dt,
+                                        max_lag=max_lag, fit_window=FIT_WINDOW, role="dynamics"))
         if statics == "hmc":
             ntraj, nburn = (300, 20) if tiny else ((600, 50) if quick else (2000, 100))
             runs.append(RR.hmc_run(g, nmax, trajectories=ntraj, burn_in=nburn, realizations=4,
                                    seed=s + 1, eps=0.2, nleap=8, role="statics"))
+    if full and nmax == FULL_NMAX:  # the paper's 41 × 41 grid
+        runs += [plain_grid_run(g, nmax, seed + 1000 * i + 3) for i, g in enumerate(gs) if g in PLAIN_GRID_G]
     return runs
 
 
+def gamma_1(g, nmax) -> float:
+    """The SCE lattice rate of the |n|² = 1 modes (eq:disc integ eq)."""
+    G = gamma_sce(g, nmax)
+    return float(np.min(G[G > 0]))
+
+
+def equilibrium_dynamics(g, nmax, seed, dt, *, realizations=EQUILIBRIUM_REALIZATIONS, duration=EQUILIBRIUM_DURATION,
+                         burn_in=EQUILIBRIUM_BURN_IN):
+    """The dynamics run of g >= EQUILIBRIUM_G: R = `realizations` realizations from exact equilibrium
+    states (HMC with SCSA masses, `burn_in` trajectories, seed + 2), no burn-in of the Langevin run,
+    duration T = `duration`/Γ_1 (`gamma_1`), lags up to T/2."""
+    T = duration / gamma_1(g, nmax)
+    return RR.langevin_run(g, nmax, time=T, burn_in=0.0, realizations=realizations, seed=seed,
+                           dt=dt, max_lag=T / 2.0, fit_window=FIT_WINDOW, role="dynamics",
+                           equilibrium=dict(burn_in=burn_in, seed=seed + 2, mass="scsa"))
+
+
+def plain_grid_run(g, nmax, seed):
+    """The paper's method (sec:simulations): forward Euler–Maruyama with the products on the plain
+    (2n_max+1)² grid (dealias "aliased"), 4 realizations, burn-in 2 τ_max, 4 time units measured;
+    the report compares its statics with the exact equilibrium (HMC). dt: the paper takes the
+    largest power of 2 below its τ_min estimate and checks stability; at n_max = 20 and small g
+    that step blows up within 64 steps, so this run takes the stable dt of the exact-dealiasing
+    dynamics runs (validation.coarse_dt), which also makes the two comparable step for step."""
+    return RR.langevin_run(g, nmax, time=4.0, burn_in=2.0 * tau_max(g), realizations=4, seed=seed,
+                           dt=coarse_dt(g, nmax),
+                           max_lag=1.0, fit_window=FIT_WINDOW, role="plain grid", integrator="euler",
+                           dealias="aliased")
+
+
+def equilibrium_cost(g, nmax) -> float:
+    """Core-seconds (`projected_cost`) the equilibrium dynamics rule would cost at g."""
+    return projected_cost([equilibrium_dynamics(g, nmax, 0, coarse_dt(g, nmax))])
+
+
 def projected_cost(runs):
-    """Projected core-seconds of a plan: work units × MS_PER_UNIT, scaled by the grid area."""
+    """Projected core-seconds of a plan: work units × MS_PER_UNIT, scaled by the area of the
+    grid the products are taken on ((4 n_max + 1)² exact, (2 n_max + 1)² aliased)."""
     tot = 0.0
     for r in runs:
-        area = ((4 * r.nmax + 1) / 81.0) ** 2
+        m = 4 if r.p.get("dealias", "exact") == "exact" else 2
+        area = ((m * r.nmax + 1) / 81.0) ** 2
         tot += RR.work_units(r) * MS_PER_UNIT[r.kind] * 1e-3 * max(area, 0.3)
     return tot

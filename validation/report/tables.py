@@ -6,9 +6,10 @@ import os
 
 from . import cache as RR
 
-__all__ = ["RUNS_HEADER", "write_csv", "runs_rows", "statics_table", "dynamics_table", "write_tables"]
+__all__ = ["RUNS_HEADER", "write_csv", "runs_rows", "statics_table", "dynamics_table", "largest_table",
+           "plain_grid_table", "write_tables"]
 
-RUNS_HEADER = ["kind", "g", "nmax", "integrator", "dealias", "dt", "steps", "realizations", "seed",
+RUNS_HEADER = ["kind", "role", "g", "nmax", "integrator", "dealias", "dt", "steps", "realizations", "seed",
                "wall_seconds", "version", "key"]
 
 
@@ -32,7 +33,8 @@ def runs_rows(plan_runs, results_by_key):
         else:
             method, dt, steps = (f"HMC L={sp['nleap']}", f"ε={sp['eps']:g}",
                                  f"{sp['trajectories']}×{sp['nleap']} (+{sp['burn_in']} traj.)")
-        rows.append([r.kind, f"{r.g:g}", r.nmax, method, sp["dealias"], dt, steps, sp["realizations"],
+        role = r.role + (", from equilibrium" if "equilibrium" in sp else "")
+        rows.append([r.kind, role, f"{r.g:g}", r.nmax, method, sp["dealias"], dt, steps, sp["realizations"],
                      sp["seed"], float(meta["wall_seconds"]), meta["version"], k])
     return rows
 
@@ -78,8 +80,40 @@ def dynamics_table(results, names):
     return hdr, rows
 
 
+def largest_table(results):
+    """(header, rows) of table_largest.csv: per g the |n|² = 1 class against the exact Γ_stat."""
+    hdr = ["g", "equilibrium_start", "realizations", "duration", "gamma_dyn", "gamma_dyn_err", "gamma_stat_hmc",
+           "gamma_stat_hmc_err", "ratio_dyn_stat", "ratio_dyn_stat_err", "dep2", "dep2_err"]
+    rows = []
+    for gr in results:
+        ls = gr.largest
+        if ls is not None:
+            rows.append([gr.g, int(ls.equilibrium), ls.realizations, ls.duration]
+                        + [x for e in (ls.gamma_dyn, ls.gamma_stat, ls.ratio, ls.departure) for x in (e.value[0], e.err[0])])
+    return hdr, rows
+
+
+def plain_grid_table(results):
+    """(header, rows) of table_plain_grid.csv: per g run and shell, the plain-grid Γ_stat and its
+    relative deviation from the exact (HMC) one."""
+    hdr = ["g", "n", "dt", "gamma_stat_plain", "gamma_stat_plain_err", "deviation", "deviation_err"]
+    rows = []
+    for gr in results:
+        pg = gr.plain
+        if pg is not None:
+            for i, k in enumerate(gr.statics.shells):
+                rows.append([gr.g, int(k), pg.dt, pg.gamma.value[i], pg.gamma.err[i], pg.deviation.value[i],
+                             pg.deviation.err[i]])
+    return hdr, rows
+
+
 def write_tables(outdir, results, names, runs_table):
-    """table_statics.csv, table_dynamics.csv and runs.csv in outdir."""
+    """table_statics.csv, table_dynamics.csv, table_largest.csv, table_plain_grid.csv (where those
+    were measured) and runs.csv in outdir."""
     write_csv(os.path.join(outdir, "table_statics.csv"), *statics_table(results, names))
     write_csv(os.path.join(outdir, "table_dynamics.csv"), *dynamics_table(results, names))
+    for name, table in (("table_largest.csv", largest_table), ("table_plain_grid.csv", plain_grid_table)):
+        hdr, rows = table(results)
+        if rows:
+            write_csv(os.path.join(outdir, name), hdr, rows)
     write_csv(os.path.join(outdir, "runs.csv"), RUNS_HEADER, runs_table)

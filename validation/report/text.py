@@ -10,7 +10,10 @@ import time
 import numpy as np
 
 from .analysis import QI_MAX_GDT, correlation_g, favour
-from .plan import FIT_WINDOW
+from .plan import EQUILIBRIUM_BURN_IN, EQUILIBRIUM_DURATION, FIT_WINDOW, MS_PER_UNIT, equilibrium_cost
+
+#: the standard error of Γ_dyn/Γ_stat at |n|² = 1 at which the largest scale counts as resolved
+RESOLVED_ERR = 0.10
 
 __all__ = ["pm", "over_under", "markdown_table", "report_text"]
 
@@ -82,7 +85,7 @@ def _preamble(results, names, missing_names, runs_table, args, wall):
            "of two measured quantities propagate both errors as if independent (conservative).", ""]
     if results[0].statics.source == "HMC":
         out += ["**Statics from exact sampling.** The static Γ_stat of Figs. 1, 5, 6 comes from Hybrid Monte "
-                "Carlo of the equilibrium density ∝ exp(−2E) (`validation.report_hmc`; Metropolis-corrected, "
+                "Carlo of the equilibrium density ∝ exp(−2E) (`validation.engine.sampler`; Metropolis-corrected, "
                 "so free of time-step bias, and preconditioned by the SCE so that the slow shell-1 modes "
                 "decorrelate in a few trajectories). The Langevin runs (dynamics) measure Γ_stat too; their "
                 "difference from HMC is the dynamics' time-step bias plus noise, tabulated in § 8. "
@@ -103,8 +106,12 @@ def _headline(results, names):
             if nm in gr.theories:
                 r = gr.theories[nm].static_ratio
                 parts.append(over_under(r.value[0], r.err[0], "Γ_stat", nm, " at shell 1"))
-        j1 = int(np.flatnonzero(dy.n2 == 1)[0]) if np.any(dy.n2 == 1) else 0
-        parts.append(f"Γ_dyn/Γ_stat at |n|² = 1: {pm(dy.ratio.value[j1], dy.ratio.err[j1], 2)}")
+        if gr.largest is not None:
+            q = gr.largest.ratio
+            parts.append(f"Γ_dyn/Γ_stat at |n|² = 1: {pm(q.value[0], q.err[0], 2)} (Γ_stat exact, § 4b)")
+        else:
+            j1 = int(np.flatnonzero(dy.n2 == 1)[0]) if np.any(dy.n2 == 1) else 0
+            parts.append(f"Γ_dyn/Γ_stat at |n|² = 1: {pm(dy.ratio.value[j1], dy.ratio.err[j1], 2)}")
         out.append("; ".join(parts) + ".")
     return out + [""]
 
@@ -238,6 +245,99 @@ def _quasilinear_words(results):
              "content of quasi-linearity is how close C(t) stays to one exponential, which the ratios and "
              "departures above measure, for the stated window.")
     return " ".join(s)
+
+
+def _largest_scale_section(results):
+    if all(gr.largest is None for gr in results):
+        return []
+    rows, words, costly = [], [], []
+    # the measured cost of a realization-step in this report's equilibrium runs (core-s)
+    eq = [gr.lang_meta for gr in results if gr.largest is not None and gr.largest.equilibrium]
+    units = sum(m["resolved"]["total_steps"] * m["resolved"]["realizations"] for m in eq)
+    per_step = sum(float(m["wall_seconds"]) for m in eq) / units if eq else math.nan
+    for gr in results:
+        ls = gr.largest
+        if ls is None:
+            continue
+        q, d = ls.ratio, ls.departure
+        rows.append([f"{gr.g:g}", "equilibrium" if ls.equilibrium else "SCE Gaussian + burn-in",
+                     f"{ls.realizations} × {ls.duration:.3g}", pm(ls.gamma_dyn.value[0], ls.gamma_dyn.err[0]),
+                     pm(ls.gamma_stat.value[0], ls.gamma_stat.err[0]), pm(q.value[0], q.err[0]),
+                     pm(d.value[0], d.err[0])])
+        qv, qe, dv, de = q.value[0], q.err[0], d.value[0], d.err[0]
+        if not (qe <= RESOLVED_ERR):
+            core_s = equilibrium_cost(gr.g, gr.nmax)
+            costly.append((gr.g, qe, core_s))
+            words.append(f"g = {gr.g:g}: not resolved (s.e. {qe:.2g} > {RESOLVED_ERR:g})")
+            continue
+        lin = abs(qv - 1) <= 2 * qe and (not np.isfinite(de) or abs(dv) <= 2 * de)
+        if lin:
+            words.append(f"g = {gr.g:g}: quasi-linear within its errors (Γ_dyn/Γ_stat = {pm(qv, qe, 2)}, "
+                         f"departure {pm(dv, de, 2, pct=True)})")
+        else:
+            what = []
+            if abs(qv - 1) > 2 * qe:
+                what.append(f"Γ_dyn/Γ_stat = {pm(qv, qe, 2)}, {abs(qv - 1) / qe:.2g} σ from 1")
+            if np.isfinite(de) and abs(dv) > 2 * de:
+                what.append(f"C(2/Γ_stat) {'above' if dv > 0 else 'below'} e^(−2) by {pm(dv, de, 2, pct=True)}, "
+                            f"{abs(dv) / de:.2g} σ")
+            words.append(f"g = {gr.g:g}: not quasi-linear at the largest scale (" + "; ".join(what) + ")")
+    out = ["## 4b. The largest scale, |n|² = 1, against the exact equilibrium", "",
+           f"Γ_stat from exact HMC (no time-step bias); Γ_dyn from the Langevin run (fit window "
+           f"[{FIT_WINDOW[0]:g}, {FIT_WINDOW[1]:g}]/Γ_stat of that run); departure = e² C(2/Γ_stat) − 1 with HMC's "
+           "Γ_stat (its error includes that of t = 2/Γ_stat). \"equilibrium\": each realization starts from an "
+           f"independent exact equilibrium state (the final state of its own HMC chain after {EQUILIBRIUM_BURN_IN} "
+           f"trajectories), no burn-in, duration {EQUILIBRIUM_DURATION:g}/Γ_1^SCE; the other g use the burn-in runs "
+           "of § 2–4. R × T = realizations × measured duration.", "",
+           markdown_table(["g", "start", "R × T", "Γ_dyn", "Γ_stat (HMC)", "Γ_dyn/Γ_stat", "e²C(2/Γ_stat) − 1"], rows),
+           "", "Per g: " + "; ".join(words) + "."]
+    if costly:
+        rate = (f" ({per_step * 1e3:.2g} ms per realization-step measured in this report's equilibrium runs)"
+                if np.isfinite(per_step) else "")
+        out += ["", "Not resolved within this report's budget: " + "; ".join(
+            f"g = {g:g} (s.e. {e:.2g}) would cost {c / 3600:.2g} core-hours with the equilibrium rule at "
+            f"{MS_PER_UNIT['langevin']:g} ms per realization-step" for g, e, c in costly) + rate
+            + f". Run them on a cluster with `python -m validation report --out DIR --equilibrium-from "
+            f"{min(g for g, _, _ in costly):g} --scheduler ADDRESS` (the cached runs are reused)."]
+    return out + [""]
+
+
+def _plain_grid_section(results):
+    grs = [gr for gr in results if gr.plain is not None]
+    if not grs:
+        return []
+    nmax = grs[0].nmax
+    shells = sorted({1, 2, 3, 5, max(1, nmax // 2), nmax})
+    rows, words = [], []
+    for gr in grs:
+        dv, de = gr.plain.deviation.value, gr.plain.deviation.err
+        ok = np.isfinite(dv) & np.isfinite(de) & (de > 0)
+        chi = float(np.mean((dv[ok] / de[ok]) ** 2)) if ok.any() else math.nan
+        big = int(np.sum(np.abs(dv[ok]) > 3 * de[ok]))
+        rows.append([f"{gr.g:g}", f"{gr.plain.dt:.3g}"] + [pm(dv[k - 1], de[k - 1], 2, pct=True) for k in shells]
+                    + [f"{chi:.3g}", big])
+        i = int(np.nanargmax(np.where(ok, np.abs(dv) / np.where(ok, de, 1.0), -1.0)))
+        if big:
+            words.append(f"at g = {gr.g:g} the plain-grid statics differ from the model's equilibrium beyond 3σ at "
+                         f"{big} of {int(ok.sum())} shells (largest significance at shell {i + 1}: "
+                         f"{pm(dv[i], de[i], 2, pct=True)})")
+        else:
+            words.append(f"at g = {gr.g:g} they agree with the model's equilibrium within 3σ at every shell "
+                         f"(mean (dev/err)² {chi:.2g})")
+    return ["## 9. The paper's numerical method against the exact equilibrium", "",
+            "The paper integrates eq:langevin equ nondim by forward Euler on the 41 × 41 grid with the products taken "
+            "on that grid (aliased), at dt = the largest power of 2 below its τ_min estimate, checked by the "
+            "stability of the run; at small g that step blows up within the first steps here "
+            "(`validation.simulate --integrator euler --dealias aliased` at its default dt), so these runs use the "
+            "stable dt of the exact-dealiasing runs (`validation.coarse_dt`). On that grid the nonlinear "
+            "force is not the gradient of the energy (docs/numerics.md, \"Gradient flow and equilibrium\"), so its "
+            "stationary state need not be exp(−2E). Here that method (`--integrator euler --dealias aliased`, "
+            "4 realizations, burn-in 2τ_max, 4 time units) is compared with exact HMC of the model: "
+            "Γ_stat(plain grid)/Γ_stat(HMC) − 1 per shell.", "",
+            markdown_table(["g", "dt"] + [f"shell {k}" for k in shells] + ["mean (dev/err)² over shells",
+                                                                            "shells beyond 3σ"], rows), "",
+            "In words: " + "; ".join(words) + ". The deviation mixes the aliasing and forward Euler's O(dt) bias "
+            "(the exact-dealiasing runs' own dt bias is § 8).", ""]
 
 
 def _fit_parameter_section(results, names):
@@ -414,12 +514,12 @@ def _accuracy_words(results, names):
 
 def _runs_section(runs_table):
     return ["## 7. Runs", "",
-            markdown_table(["kind", "g", "n_max", "integrator", "dealiasing", "dt", "steps (+burn-in)",
+            markdown_table(["kind", "role", "g", "n_max", "integrator", "dealiasing", "dt", "steps (+burn-in)",
                             "realizations", "seed", "wall s", "version", "key"],
                            [r[:-3] + [f"{r[-3]:.1f}", r[-2], r[-1]] for r in runs_table]), "",
             "`kind` langevin: `validation.simulate` (ETD with the SCE linear operator, dt = the largest power of 2 "
             "<= 0.1/Γ_nl, `validation.coarse_dt`; steps = measured steps after "
-            "burn-in, per realization); hmc: `validation.report_hmc` (dt column = leapfrog ε, steps = "
+            "burn-in, per realization); hmc: `validation.engine.sampler` (dt column = leapfrog ε, steps = "
             "trajectories × leapfrog steps). Wall s = CPU time spent stepping, summed over realizations/chains. "
             "Results are cached in `cache/` under the key (hash of the resolved parameters and version).", ""]
 
@@ -453,6 +553,7 @@ def report_text(results, names, missing_names, runs_table, args, wall):
     arguments and the report's wall time in seconds."""
     lines = (_preamble(results, names, missing_names, runs_table, args, wall) + _headline(results, names)
              + _statics_section(results, names) + _correlation_section(results) + _dynamics_section(results)
-             + _quasilinear_section(results) + _fit_parameter_section(results, names)
-             + _accuracy_section(results, names) + _runs_section(runs_table) + _dt_bias_section(results))
+             + _quasilinear_section(results) + _largest_scale_section(results)
+             + _fit_parameter_section(results, names) + _accuracy_section(results, names)
+             + _runs_section(runs_table) + _dt_bias_section(results) + _plain_grid_section(results))
     return "\n".join(lines) + "\n"
