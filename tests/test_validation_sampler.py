@@ -104,8 +104,8 @@ def test_leapfrog_is_reversible(rng):
     p = gaussian_field(rng, lat, 2 * mass)[None]
     p[..., 0, 0] = 0
     f = S._force(model, lat, q)
-    q1, p1, f1 = S.leapfrog(model, lat, mass, q, p, f, 0.3, 7)
-    q2, p2, _ = S.leapfrog(model, lat, mass, q1, -p1, f1, 0.3, 7)
+    q1, p1, f1, _ = S.leapfrog(model, lat, mass, q, p, f, 0.3, 7)
+    q2, p2, _, _ = S.leapfrog(model, lat, mass, q1, -p1, f1, 0.3, 7)
     assert np.max(np.abs(q2 - q)) < 1e-12 * np.max(np.abs(q))
     assert np.max(np.abs(-p2 - p)) < 1e-12 * np.max(np.abs(p))
     assert np.max(np.abs(q1 - q)) > 0.1 * np.max(np.abs(q))  # it moved
@@ -123,7 +123,7 @@ def test_mean_exp_minus_dH_is_one(rng):
     p = unit_noise(rng, lat, q.shape[0]) * np.sqrt(2 * mass)
     p[..., 0, 0] = 0
     U0, K0 = S.hamiltonian_parts(model, lat, mass, q, p)
-    q1, p1, _ = S.leapfrog(model, lat, mass, q, p, S._force(model, lat, q), eps, L)
+    q1, p1, _, _ = S.leapfrog(model, lat, mass, q, p, S._force(model, lat, q), eps, L)
     U1, K1 = S.hamiltonian_parts(model, lat, mass, q1, p1)
     x = np.exp(-(U1 + K1 - U0 - K0))
     m, se = x.mean(), x.std(ddof=1) / math.sqrt(x.size)
@@ -148,7 +148,7 @@ def test_unadjusted_chain_is_biased_adjusted_is_not(rng):
     acc = np.zeros(lat.shape)
     for t in range(320):
         p = unit_noise(rng, lat, 8) * np.sqrt(2 * mass)
-        q, _, _ = S.leapfrog(model, lat, mass, q, p, S._force(model, lat, q), eps * (0.8 + 0.4 * rng.random()), L)
+        q, _, _, _ = S.leapfrog(model, lat, mass, q, p, S._force(model, lat, q), eps * (0.8 + 0.4 * rng.random()), L)
         if t >= 20:
             acc += np.mean(np.abs(q) ** 2, axis=0)
     var = lat.shell_matrix @ (acc / 300).ravel()

@@ -19,6 +19,7 @@ A library that is missing is a ValueError naming what to install.
 """
 from __future__ import annotations
 
+import functools
 import importlib
 from dataclasses import dataclass
 from typing import Any
@@ -231,10 +232,17 @@ def _auto() -> Backend:
     return _numpy()
 
 
+_MAKERS = {"numpy": _numpy, "cupy": _cupy, "torch": _torch, "array_api_strict": _strict, "auto": _auto}
+
+
+@functools.lru_cache(maxsize=None)
+def _resolved(backend: str) -> Backend:
+    return _MAKERS[backend]()  # a ValueError is not cached: a library installed later is found
+
+
 def resolve(backend: str = "numpy") -> Backend:
-    """The `Backend` named by `backend`, one of BACKENDS (ValueError if unknown or not installed)."""
-    makers = {"numpy": _numpy, "cupy": _cupy, "torch": _torch, "array_api_strict": _strict,
-              "auto": _auto}
-    if backend not in makers:
+    """The `Backend` named by `backend`, one of BACKENDS (ValueError if unknown or not installed);
+    ``"auto"`` gives the concrete backend it chose (its `name` is never "auto")."""
+    if not isinstance(backend, str) or backend not in _MAKERS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    return makers[backend]()
+    return _resolved(backend)

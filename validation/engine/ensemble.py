@@ -14,6 +14,15 @@ Segments (a chunk advanced by `segment` steps) are multiples of NOISE_BLOCK, so 
 from the runner's checkpoints draws its noise identically and ends with exactly the numbers of
 an uninterrupted run.
 
+Backends (`validation.engine.backend`, ``spec.backend``, default numpy): within a segment the
+chunk's field, its correlator (`MultiTau`) and the blow-up check live on the backend's device;
+the normals are drawn on the host from realization r's generator (numpy: PCG64; every other
+backend: the counter-based Philox, `validation.engine.noise`, from the same SeedSequence child)
+and moved to the device once per block of NOISE_BLOCK steps. A segment's result (field,
+generator states, correlator) is numpy on the host, so checkpoints and results are numpy
+whatever the backend. The initial Gaussian field is drawn on the host with PCG64 on every
+backend.
+
 `spec` is a `validation.SimulationSpec` (any object with its attributes, hashable).
 """
 from __future__ import annotations
@@ -26,11 +35,12 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 
 import numpy as np
 
+from .backend import resolve
 from .integrators import INTEGRATORS, BlowUpError
 from .lattice import CompactLattice, gamma_sce
 from .measure import MultiTau
 from .model import FvKModel, grid_size
-from .noise import gaussian_field, unit_noise_batch
+from .noise import gaussian_field, generator_from_state, generator_state, noise_generator, unit_noise_batch
 from .runner import InlineExecutor, progress_bar, run_tasks
 
 NOISE_BLOCK = 64
@@ -66,6 +76,11 @@ def _setup(spec):
     return hit
 
 
+def spec_backend(spec):
+    """The `Backend` of spec (numpy unless spec.backend names another)."""
+    return resolve(getattr(spec, "backend", "numpy"))
+
+
 def linear_operator(spec):
     """The rates the step integrates exactly: the SCE Γ_n (operator 'sce') or None (g|n|^4)."""
     if spec.operator == "sce" and not spec.linear:
@@ -98,7 +113,7 @@ def init_chunk(spec, first: int, count: int, initial=None) -> dict:
         init_seq, noise_seq = sq.spawn(2)
         if initial is None:
             xi.append(gaussian_field(np.random.default_rng(init_seq), lat, v0))
-        rng_states.append(np.random.default_rng(noise_seq).bit_generator.state)
+        rng_states.append(generator_state(noise_generator(noise_seq, getattr(spec, "backend", "numpy"))))
     xi = np.stack(xi) if initial is None else initial.states[first:first + count].copy()
     mt = MultiTau(spec.levels, spec.p, (count, xi.shape[1] * xi.shape[2]))
     return dict(first=first, count=count, step=0, xi=xi, rng_states=rng_states, corr=mt.state(),
@@ -108,40 +123,39 @@ def init_chunk(spec, first: int, count: int, initial=None) -> dict:
 def run_segment(spec, state: dict, nsteps: int) -> dict:
     """Advance one chunk by nsteps (a multiple of NOISE_BLOCK unless it is the last segment)."""
     lat, model, stepper, v0 = _setup(spec)
-    rngs = []
-    for s in state["rng_states"]:
-        r = np.random.default_rng()
-        r.bit_generator.state = s
-        rngs.append(r)
-    xi = state["xi"].copy()
+    backend = spec_backend(spec)
+    rngs = [generator_from_state(s) for s in state["rng_states"]]
+    xi = backend.asarray(state["xi"].copy())
     B = xi.shape[0]
     mt = MultiTau(spec.levels, spec.p, (B, xi.shape[1] * xi.shape[2]),
-                  {k: v.copy() for k, v in state["corr"].items()})
+                  {k: v.copy() for k, v in state["corr"].items()}, backend=backend)
     step = int(state["step"])
     bound = BLOWUP_FACTOR * np.where(v0 > 0, v0, np.inf)
     bound[0, 0] = np.inf
     t0 = time.perf_counter()
     end = step + nsteps
     with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, not warned
-        _loop(spec, lat, stepper, rngs, xi, mt, step, end, bound)
+        _loop(spec, lat, stepper, rngs, xi, mt, step, end, backend.asarray(bound), backend)
+    backend.synchronize()
     secs = state["step_seconds"] + (time.perf_counter() - t0)
-    return dict(first=state["first"], count=B, step=end, xi=xi,
-                rng_states=[r.bit_generator.state for r in rngs], corr=mt.state(), step_seconds=secs)
+    return dict(first=state["first"], count=B, step=end, xi=backend.to_host(xi),
+                rng_states=[generator_state(r) for r in rngs], corr=mt.state(), step_seconds=secs)
 
 
-def _loop(spec, lat, stepper, rngs, xi, mt, step, end, bound):
-    B = xi.shape[0]
-    flat = xi.reshape(B, -1)  # a view: the sample the correlator sees
+def _loop(spec, lat, stepper, rngs, xi, mt, step, end, bound, backend):
+    B, xp = xi.shape[0], backend.xp
+    flat = xp.reshape(xi, (B, -1))  # the sample the correlator sees (numpy: a view of xi)
+    on_host = backend.name == "numpy"
     burn, every = spec.burn_in_steps, spec.sample_every
     while step < end:
         nb = min(NOISE_BLOCK, end - step)
-        w = unit_noise_batch(rngs, lat, NOISE_BLOCK)  # always a full block: resumable
+        w = unit_noise_batch(rngs, lat, NOISE_BLOCK, None if on_host else backend)  # a full block: resumable
         for k in range(nb):
-            stepper.step(xi, w[k])
+            stepper.step(xi, w[k, ...])
             step += 1
             if step > burn and (step - burn) % every == 0:
-                mt.add(flat)
-        bad = (not np.isfinite(xi).all()) or bool(np.any(np.abs(xi) ** 2 > bound))
+                mt.add(flat if on_host else xp.reshape(xi, (B, -1)))
+        bad = (not bool(xp.all(xp.isfinite(xi)))) or bool(xp.any(xp.abs(xi) ** 2 > bound))
         if bad:
             raise BlowUpError(
                 f"integration blew up at step {step} (t = {step * spec.dt:.4g}) with "

@@ -38,8 +38,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import array_api_compat
 import numpy as np
 
+from .backend import Backend, namespace, to_host
 
 #: samples per correlator block: a power of 2 (every level's decimation then lands on whole blocks)
 BLOCK = 64
@@ -58,9 +60,15 @@ class MultiTau:
     lag per sample. The sums are those of the sample-by-sample algorithm up to the order of the
     additions. The pending samples are part of `state`, so the sums do not depend on where a run
     is cut into segments.
+
+    backend (`validation.engine.backend.Backend`, default numpy): the buffers live on its device
+    and `add` and the block correlation run in its namespace (one multiply-add reduction per lag
+    over the whole block), so a device run moves nothing to the host per sample; `state` returns
+    host numpy arrays (checkpoints) and `sums` computes on the host.
     """
 
-    def __init__(self, levels: int, p: int, shape: tuple, state: dict | None = None, block: int = BLOCK):
+    def __init__(self, levels: int, p: int, shape: tuple, state: dict | None = None, block: int = BLOCK,
+                 backend: Backend | None = None):
         if p % 2:
             raise ValueError("p must be even")
         if block < 1 or block & (block - 1):
@@ -81,14 +89,21 @@ class MultiTau:
             self.hist, self.acc, self.s = state["hist"], state["acc"], int(state["s"])
             if self.hist.shape != (self._hist_rows[-1], self.width) or self.acc.shape != (self._lag_rows[-1], self.width):
                 raise ValueError("correlator state does not match levels, p, shape and block")
+        self._host = backend is None or backend.name == "numpy"
+        if not self._host:
+            self.hist, self.acc = backend.asarray(self.hist), backend.asarray(self.acc)
 
     def state(self) -> dict:
-        return dict(hist=self.hist, acc=self.acc, s=np.int64(self.s))
+        return dict(hist=to_host(self.hist), acc=to_host(self.acc), s=np.int64(self.s))
 
-    def add(self, x: np.ndarray):
-        """Add one sample x (complex, shape `shape`)."""
-        row = self.hist[self.p - 1 + self.s % self.block]
-        row.view(np.complex128).reshape(self.shape)[...] = x
+    def add(self, x):
+        """Add one sample x (complex, shape `shape`, in the correlator's namespace)."""
+        r = self.p - 1 + self.s % self.block
+        if self._host:
+            self.hist[r].view(np.complex128).reshape(self.shape)[...] = x
+        else:
+            xp = namespace(x)
+            self.hist[r, :] = xp.reshape(xp.stack([xp.real(x), xp.imag(x)], axis=-1), (-1,))
         self.s += 1
         if self.s % self.block == 0:
             self._flush(self.hist, self.acc, self.block)
@@ -97,32 +112,39 @@ class MultiTau:
         """Correlate the last n samples (pending in level 0's rows) at every level, then shift each
         level's history by its new samples."""
         p, s0 = self.p, self.s - n
-        pending = hist[p - 1:p - 1 + n]
+        xp = namespace(hist)
+        host = array_api_compat.is_numpy_namespace(xp)
+        pending = hist[p - 1:p - 1 + n, :]
         for lev in range(self.levels):
             step = 1 << lev
             first = (-s0) % step  # the first pending sample of this level (s % 2^lev == 0)
             if first >= n:
                 break  # no new sample here, hence none at the coarser levels
             m = (n - 1 - first) // step + 1
-            h = hist[self._hist_rows[lev]:self._hist_rows[lev + 1]]
+            h = hist[int(self._hist_rows[lev]):int(self._hist_rows[lev + 1]), :]
             if lev:
-                h[p - 1:p - 1 + m] = pending[first::step]
+                h[p - 1:p - 1 + m, :] = pending[first::step, :]
             lags = range(p) if lev == 0 else range(p // 2, p)
-            out = acc[self._lag_rows[lev]:self._lag_rows[lev + 1]]
-            tile = max(64, _TILE // (p - 1 + m))
-            for c in range(0, self.width, tile):
-                x = h[p - 1:p - 1 + m, c:c + tile]
+            out = acc[int(self._lag_rows[lev]):int(self._lag_rows[lev + 1]), :]
+            if host:
+                tile = max(64, _TILE // (p - 1 + m))
+                for c in range(0, self.width, tile):
+                    x = h[p - 1:p - 1 + m, c:c + tile]
+                    for k, j in enumerate(lags):
+                        out[k, c:c + tile] += np.einsum("tm,tm->m", h[p - 1 - j:p - 1 - j + m, c:c + tile], x)
+            else:  # a device: one reduction per lag over the whole block
+                x = h[p - 1:p - 1 + m, :]
                 for k, j in enumerate(lags):
-                    out[k, c:c + tile] += np.einsum("tm,tm->m", h[p - 1 - j:p - 1 - j + m, c:c + tile], x)
+                    out[k, :] += xp.sum(h[p - 1 - j:p - 1 - j + m, :] * x, axis=0)
             if lev:
-                h[:p - 1] = h[m:m + p - 1].copy()
-        h0 = hist[:self._hist_rows[1]]
-        h0[:p - 1] = h0[n:n + p - 1].copy()
+                h[:p - 1, :] = xp.asarray(h[m:m + p - 1, :], copy=True)
+        h0 = hist[:int(self._hist_rows[1]), :]
+        h0[:p - 1, :] = xp.asarray(h0[n:n + p - 1, :], copy=True)
 
     def sums(self) -> tuple[np.ndarray, np.ndarray]:
         """(acc, cnt): acc (nlags, *shape) the sums of Re(conj(x(t - lag)) x(t)) over the cnt (nlags,)
-        pairs of every lag (`lags`), pending samples included; the state is left as it is."""
-        hist, acc, n = self.hist, self.acc, self.s % self.block
+        pairs of every lag (`lags`), pending samples included, on the host; the state is left as it is."""
+        hist, acc, n = to_host(self.hist), to_host(self.acc), self.s % self.block
         if n:
             hist, acc = hist.copy(), acc.copy()
             self._flush(hist, acc, n)

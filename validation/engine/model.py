@@ -170,7 +170,11 @@ class FvKModel:
             return xp.zeros_like(xi)
         c = self._consts(xp, device)
         s, f = self._source_half(xp, device, c, xi)
-        d = xp.reshape(c["dphi_n"], (3,) + (1,) * (xi.ndim - 2) + c["dphi_n"].shape[-2:])
+        return self._nonlinear_from(xp, device, c, xi.ndim, s, f)
+
+    def _nonlinear_from(self, xp, device, c, ndim, s, f):
+        """N from the half source s and the derivative fields f of `_source_half` (f is overwritten)."""
+        d = xp.reshape(c["dphi_n"], (3,) + (1,) * (ndim - 2) + c["dphi_n"].shape[-2:])
         p = self._inverse(xp, device, d * s, self.cS, 'phi')  # -phi_xx, -phi_yy, 2 phi_xy (constants folded)
         # = -1/2 L(xi, phi); the fields f are not needed afterwards, so they take the products
         lxp = f[0, ...] * p[1, ...]
@@ -194,8 +198,24 @@ class FvKModel:
         ``aliased``, S is the folded grid's, and the force is not minus the gradient of this E."""
         xp, device = self._context(xi)
         c = self._consts(xp, device)
+        s = None if self.linear else self._source_half(xp, device, c, xi)[0]
+        return self._energy_from(xp, c, xi, s)
+
+    def _energy_from(self, xp, c, xi, s):
+        """E from xi and its half source s (None for the linear model)."""
         e = 0.5 * self.g * xp.sum(c["weight_n4"] * xp.abs(xi) ** 2, axis=(-2, -1))
-        if not self.linear:
-            S, _ = self.airy_source(xi)
+        if s is not None:
+            S = 2.0 * s  # L(xi,xi) = 2(xi_xx xi_yy - xi_xy^2), as in airy_source
             e = e + 0.125 * xp.sum(c["mweight_inv_m4"] * xp.abs(S) ** 2, axis=(-2, -1))
         return e
+
+    def drift_and_energy(self, xi):
+        """(drift(xi), energy(xi)) from one set of transforms: the Airy source S serves both, so
+        the pair costs one force (the numbers of the two methods, bit for bit)."""
+        xp, device = self._context(xi)
+        c = self._consts(xp, device)
+        if self.linear:
+            return self.drift(xi), self._energy_from(xp, c, xi, None)
+        s, f = self._source_half(xp, device, c, xi)
+        e = self._energy_from(xp, c, xi, s)
+        return self._nonlinear_from(xp, device, c, xi.ndim, s, f) - c["rate"] * xi, e

@@ -45,8 +45,19 @@ def noise_generator(seed: np.random.SeedSequence, backend: str = "numpy") -> np.
     return np.random.Generator(np.random.Philox(seed))
 
 
+def generator_state(rng: np.random.Generator) -> dict:
+    """The state of a generator as plain JSON values (Philox keeps its counter, key and buffer in
+    uint64 arrays; they become lists of ints), for checkpoints."""
+    def plain(v):
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        return v.tolist() if isinstance(v, np.ndarray) else v
+    return plain(rng.bit_generator.state)
+
+
 def generator_from_state(state: dict) -> np.random.Generator:
-    """The generator whose ``bit_generator.state`` is `state` (PCG64 or Philox)."""
+    """The generator whose ``bit_generator.state`` is `state` (PCG64 or Philox; as returned by
+    ``bit_generator.state`` or by `generator_state`)."""
     bits = {"PCG64": np.random.PCG64, "Philox": np.random.Philox}[state["bit_generator"]]()
     bits.state = state
     return np.random.Generator(bits)

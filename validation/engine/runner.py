@@ -73,8 +73,12 @@ def progress_bar(total: float, label: str, enabled: bool) -> tqdm:
 
 
 def spec_hash(spec) -> str:
-    """A short hash of a spec (a dataclass or a dict of JSON values)."""
-    d = dataclasses.asdict(spec) if dataclasses.is_dataclass(spec) else spec
+    """A short hash of a spec (a dataclass or a dict of JSON values). Its ``backend`` enters only
+    when it is not numpy (other backends give other numbers), so a numpy spec hashes as it did
+    before specs had a backend: its checkpoints stay valid."""
+    d = dataclasses.asdict(spec) if dataclasses.is_dataclass(spec) else dict(spec)
+    if d.get("backend") == "numpy":
+        del d["backend"]
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 

@@ -32,8 +32,20 @@ Chains: R independent chains seeded by SeedSequence(seed).spawn(R); each chain i
 not depend on the number of workers. A chain records, per measured trajectory, ⟨|ξ_n|²⟩ sums and
 the shell means of |ξ_n|² (the series for the autocorrelation time, ``integrated_time``).
 
+Cost: a trajectory is L force evaluations; the last one also returns the energy at the end
+point from the same transforms (``FvKModel.drift_and_energy``), so the accept step costs no
+further transform, and the force and energy of the current state are carried to the next
+trajectory.
+
+Backends (`validation.engine.backend`, spec ``backend``, default numpy): within a segment the
+chain's state, the leapfrog, the kinetic energy, the accept step's ΔH and the measured sums live
+on the backend's device (everything takes its namespace from its inputs); the momenta and the
+accept uniform are drawn on the host from the chain's generator (numpy: PCG64; other backends:
+the counter-based Philox from the same SeedSequence child, `validation.engine.noise`), and a
+segment's result is numpy on the host (checkpoints too).
+
 spec: a dict with g, nmax, dealias, seed, realizations, eps, nleap, burn_in (trajectories),
-optionally trajectories (``run_chains``), linear, mass ("sce" | "scsa") and tune.
+optionally trajectories (``run_chains``), linear, mass ("sce" | "scsa"), tune and backend.
 """
 from __future__ import annotations
 
@@ -42,10 +54,11 @@ import time
 
 import numpy as np
 
+from .backend import HostConstants, device_of, namespace, resolve, to_host
 from .lattice import CompactLattice, gamma_sce
 from .measure import static_statistics
 from .model import FvKModel
-from .noise import gaussian_field, unit_noise
+from .noise import gaussian_field, generator_from_state, generator_state, noise_generator, unit_noise
 from .runner import run_tasks
 
 #: trajectories per segment of a chain
@@ -59,6 +72,8 @@ EPS_START = 0.3
 MASSES = ("sce", "scsa")
 
 _CACHE: dict = {}
+_CONSTS: dict = {}  # per _CACHE key: the chain's constant arrays, copied once to each device
+_WEIGHTS: dict = {}  # per lattice: its full-plane weights, copied once to each device
 
 
 def _rates(g: float, nmax: int, linear: bool, mass: str) -> np.ndarray:
@@ -75,25 +90,51 @@ def _rates(g: float, nmax: int, linear: bool, mass: str) -> np.ndarray:
 
 
 def _setup(g: float, nmax: int, dealias: str, linear: bool = False, mass: str = "sce"):
+    """(lattice, model, mass m_n, initial variance 1/(2Γ_n)) on the host, cached."""
+    return _CACHE[_cached_key(g, nmax, dealias, linear, mass)]
+
+
+def _cached_key(g, nmax, dealias, linear, mass) -> tuple:
+    """The cache key of a setup, built (and the constants of its chains) if missing."""
     key = (float(g), int(nmax), dealias, bool(linear), mass)
     if key not in _CACHE:
         _CACHE.clear()
+        _CONSTS.clear()
         lat = CompactLattice(int(nmax))
         model = FvKModel(float(g), lat, dealias, linear=bool(linear))
         gam = _rates(float(g), int(nmax), bool(linear), mass)
         mass_n = 4.0 * np.where(lat.nonzero, gam, 1.0)
         v0 = np.where(lat.nonzero, 0.5 / np.where(lat.nonzero, gam, 1.0), 0.0)
         _CACHE[key] = (lat, model, mass_n, v0)
-    return _CACHE[key]
+        _CONSTS[key] = HostConstants(mass=mass_n, sqm=np.sqrt(2.0 * mass_n), shell=lat.shell_matrix)
+    return key
+
+
+def _spec_args(spec: dict) -> tuple:
+    return (spec["g"], spec["nmax"], spec["dealias"], spec.get("linear", False), spec.get("mass", "sce"))
 
 
 def _spec_setup(spec: dict):
-    return _setup(spec["g"], spec["nmax"], spec["dealias"], spec.get("linear", False), spec.get("mass", "sce"))
+    return _setup(*_spec_args(spec))
 
 
-def kinetic(lat: CompactLattice, mass, p) -> np.ndarray:
-    """K(p) = Σ_stored (w/2) |p|²/(2m) per chain."""
-    return np.sum(0.5 * lat.weight * (p.real**2 + p.imag**2) / (2.0 * mass), axis=(-2, -1))
+def _chain_consts(spec: dict, backend) -> dict:
+    """mass m_n, sqrt(2 m_n) and the shell matrix of spec's chains as arrays of `backend`."""
+    return _CONSTS[_cached_key(*_spec_args(spec))](backend.xp, backend.device)
+
+
+def spec_backend(spec: dict):
+    """The `Backend` of spec's chains (numpy unless spec["backend"] names another)."""
+    return resolve(spec.get("backend", "numpy"))
+
+
+def kinetic(lat: CompactLattice, mass, p):
+    """K(p) = Σ_stored (w/2) |p|²/(2m) per chain (mass in p's namespace)."""
+    xp = namespace(p)
+    if lat not in _WEIGHTS:
+        _WEIGHTS[lat] = HostConstants(weight=lat.weight)
+    w = _WEIGHTS[lat](xp, device_of(p))["weight"]
+    return xp.sum(0.5 * w * (xp.real(p) ** 2 + xp.imag(p) ** 2) / (2.0 * mass), axis=(-2, -1))
 
 
 def hamiltonian_parts(model: FvKModel, lat: CompactLattice, mass, q, p):
@@ -101,27 +142,43 @@ def hamiltonian_parts(model: FvKModel, lat: CompactLattice, mass, q, p):
     return 2.0 * model.energy(q), kinetic(lat, mass, p)
 
 
+def _real_field(x):
+    """Impose x_{-n} = conj(x_n) on the n_y = 0 column (rows n_x < 0 follow n_x > 0) and zero the
+    decoupled mode n = 0, in place, in x's namespace; returns x."""
+    xp, n = namespace(x), (x.shape[-2] - 1) // 2
+    x[..., n + 1:, 0] = xp.conj(xp.flip(x[..., 1:n + 1, 0], axis=-1))
+    x[..., 0, 0] = 0.0
+    return x
+
+
 def _force(model, lat, q):
-    f = model.drift(q)
-    lat.symmetrize(f)
-    f[..., 0, 0] = 0.0
-    return f
+    """F(q) on the independent coordinates (the real-field projection of the drift)."""
+    return _real_field(model.drift(q))
+
+
+def _force_energy(model, q):
+    """(F(q), U(q) = 2E(q)) from one set of transforms."""
+    f, e = model.drift_and_energy(q)
+    return _real_field(f), 2.0 * e
 
 
 def leapfrog(model, lat, mass, q, p, f, eps: float, nleap: int):
-    """`nleap` leapfrog steps of size eps from (q, p) with force f = F(q): (q', p', F(q')).
+    """`nleap` leapfrog steps of size eps from (q, p) with force f = F(q): (q', p', F(q'), U(q')),
+    U = 2E; the last force and U come from the same transforms.
 
     dp/dt = 4F (U = 2E, F = -∂E/∂ξ*), dq/dt = p/m; the map is volume-preserving and reversible:
     (q', -p') maps back to (q, -p)."""
-    qn, fn = q.copy(), f
+    qn, fn = q, f
     pn = p + (0.5 * eps) * 4.0 * fn
     for k in range(nleap):
-        qn = qn + eps * pn / mass
-        lat.symmetrize(qn)
-        qn[..., 0, 0] = 0.0
-        fn = _force(model, lat, qn)
-        pn = pn + (eps if k < nleap - 1 else 0.5 * eps) * 4.0 * fn
-    return qn, pn, fn
+        qn = _real_field(qn + eps * pn / mass)
+        if k < nleap - 1:
+            fn = _force(model, lat, qn)
+            pn = pn + eps * 4.0 * fn
+        else:
+            fn, un = _force_energy(model, qn)
+            pn = pn + (0.5 * eps) * 4.0 * fn
+    return qn, pn, fn, un
 
 
 def nleap_rule(eps: float) -> int:
@@ -130,14 +187,15 @@ def nleap_rule(eps: float) -> int:
 
 
 def init_chain(spec: dict, r: int) -> dict:
-    """Chain r: an initial field with the mass matrix's variance 1/(2Γ_n) and its generator state."""
+    """Chain r: an initial field with the mass matrix's variance 1/(2Γ_n) (drawn on the host with
+    PCG64 on every backend) and the state of its generator (`noise_generator` of the backend)."""
     lat, model, mass, v0 = _spec_setup(spec)
     sq = np.random.SeedSequence(spec["seed"]).spawn(spec["realizations"])[r]
     init_seq, mc_seq = sq.spawn(2)
     q = gaussian_field(np.random.default_rng(init_seq), lat, v0)[None]
     q[..., 0, 0] = 0.0
-    rng = np.random.default_rng(mc_seq)
-    state = dict(r=r, step=0, q=q, rng_state=rng.bit_generator.state,
+    rng = noise_generator(mc_seq, spec.get("backend", "numpy"))
+    state = dict(r=r, step=0, q=q, rng_state=generator_state(rng),
                  var_sum=np.zeros(lat.shape), nsamp=0, accepted=0, seconds=0.0)
     if spec.get("tune", False):
         eps = float(spec["eps"] or EPS_START)
@@ -148,32 +206,31 @@ def init_chain(spec: dict, r: int) -> dict:
 
 def run_chain(spec: dict, state: dict, ntraj: int) -> dict:
     """Advance one chain by `ntraj` HMC trajectories (``step`` counts trajectories)."""
-    lat, model, mass, v0 = _spec_setup(spec)
+    lat, model, _, v0 = _spec_setup(spec)
+    backend = spec_backend(spec)
+    xp, c = backend.xp, _chain_consts(spec, backend)
+    mass, sqm = c["mass"], c["sqm"]
     tune = spec.get("tune", False)
-    rng = np.random.default_rng()
-    rng.bit_generator.state = state["rng_state"]
-    q = state["q"].copy()
-    var_sum = state["var_sum"].copy()
+    rng = generator_from_state(state["rng_state"])
+    q = backend.asarray(state["q"].copy())
+    var_sum = backend.asarray(state["var_sum"].copy())
     nsamp, acc, traj = int(state["nsamp"]), int(state["accepted"]), int(state["step"])
     burn = spec["burn_in"]
     if tune:
         eps0, L = float(state["eps"]), int(state["nleap"])
         log_sum, log_n = float(state["log_eps_sum"]), int(state["log_eps_n"])
-        series = [state["series"]]
-        shell_mat = lat.shell_matrix
+        series = []
     else:
         eps0, L = spec["eps"], spec["nleap"]
-    sqm = np.sqrt(2.0 * mass)
     t0 = time.perf_counter()
-    f = _force(model, lat, q)
-    U0 = 2.0 * model.energy(q)
+    f, U0 = _force_energy(model, q)
     for _ in range(ntraj):
-        p = unit_noise(rng, lat, 1) * sqm  # E|p|^2 = 2m: p_x, p_y ~ N(0, m)
+        p = backend.asarray(unit_noise(rng, lat, 1)) * sqm  # E|p|^2 = 2m: p_x, p_y ~ N(0, m)
         p[..., 0, 0] = 0.0
         eps = eps0 * (0.8 + 0.4 * rng.random())
         K0 = kinetic(lat, mass, p)
-        qn, pn, fn = leapfrog(model, lat, mass, q, p, f, eps, L)
-        U1, K1 = hamiltonian_parts(model, lat, mass, qn, pn)
+        qn, pn, fn, U1 = leapfrog(model, lat, mass, q, p, f, eps, L)
+        K1 = kinetic(lat, mass, pn)
         dH = float((U1 + K1 - U0 - K0)[0])
         accept_prob = math.exp(min(0.0, -dH)) if math.isfinite(dH) else 0.0
         if math.isfinite(dH) and rng.random() < accept_prob:
@@ -190,15 +247,18 @@ def run_chain(spec: dict, state: dict, ntraj: int) -> dict:
             L = int(spec["nleap"] or nleap_rule(eps0))
         traj += 1
         if traj > burn:
-            a2 = q[0].real**2 + q[0].imag**2
+            a2 = xp.real(q[0, ...]) ** 2 + xp.imag(q[0, ...]) ** 2
             var_sum += a2
             nsamp += 1
             if tune:
-                series.append((shell_mat @ a2.ravel())[None])
-    out = dict(r=state["r"], step=traj, q=q, rng_state=rng.bit_generator.state, var_sum=var_sum,
+                series.append(xp.matmul(c["shell"], xp.reshape(a2, (-1,)))[None, :])
+    backend.synchronize()
+    out = dict(r=state["r"], step=traj, q=to_host(q), rng_state=generator_state(rng), var_sum=to_host(var_sum),
                nsamp=nsamp, accepted=acc, seconds=state["seconds"] + time.perf_counter() - t0)
     if tune:
-        out.update(eps=eps0, nleap=L, log_eps_sum=log_sum, log_eps_n=log_n, series=np.concatenate(series))
+        new = [to_host(xp.concat(series, axis=0))] if series else []
+        out.update(eps=eps0, nleap=L, log_eps_sum=log_sum, log_eps_n=log_n,
+                   series=np.concatenate([state["series"]] + new))
     return out
 
 
