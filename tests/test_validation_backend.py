@@ -119,3 +119,151 @@ def test_resolve_names_and_missing_libraries():
     assert auto.name in ("numpy", "cupy", "torch") and (auto.name == "numpy") == (str(auto.device) == "cpu")
     if importlib.util.find_spec("cupy") is None and importlib.util.find_spec("torch") is None:
         assert auto.name == "numpy"
+
+
+# ---------------------------------------------------------------------------------------------
+# whole runs: simulate and sample on array_api_strict, fed numpy's noise, give numpy's numbers
+def _same_noise_everywhere(monkeypatch):
+    """Every backend draws from numpy's PCG64 stream (the default: Philox off numpy), so that a
+    strict run and a numpy run see the same noise."""
+    from validation.engine import ensemble, sampler
+    pcg = lambda seq, backend="numpy": noise_generator(seq)  # noqa: E731
+    monkeypatch.setattr(ensemble, "noise_generator", pcg)
+    monkeypatch.setattr(sampler, "noise_generator", pcg)
+
+
+def _rel(got, want):
+    got, want = np.asarray(got, float), np.asarray(want, float)
+    assert np.array_equal(np.isnan(got), np.isnan(want))
+    ok = ~np.isnan(want)
+    return float(np.abs(got[ok] - want[ok]).max() / np.abs(want[ok]).max())
+
+
+@pytest.mark.parametrize("dealias", ["exact", "aliased"])
+@pytest.mark.parametrize("integrator", ["etd", "euler"])
+def test_simulate_on_array_api_strict_equals_numpy(monkeypatch, dealias, integrator):
+    """A whole run (noise, steps, blow-up check, correlator, statistics) from the same initial
+    state and noise: every result of the strict run equals numpy's to 1e-12."""
+    from validation import simulate
+    _same_noise_everywhere(monkeypatch)
+    dt = 2.0**-9  # 160 measured steps: the noise in three blocks, the correlator flushed twice
+    kw = dict(dt=dt, steps=160, burn_in=32 * dt, realizations=3, seed=5, integrator=integrator, dealias=dealias)
+    ref = simulate(0.5, 3, **kw)
+    got = simulate(0.5, 3, backend="array_api_strict", **kw)
+    assert got.extra["backend"] == "array_api_strict" and "backend" not in ref.extra
+    assert got.summary()["backend"] == "array_api_strict" and "backend" not in ref.summary()
+    for a, b in ((got.mode.variance, ref.mode.variance), (got.mode.C, ref.mode.C),
+                 (got.n2class.gamma_static, ref.n2class.gamma_static),
+                 (got.n2class.gamma_initial, ref.n2class.gamma_initial),
+                 (got.shell.gamma_dynamic, ref.shell.gamma_dynamic), (got.shell.C, ref.shell.C)):
+        assert isinstance(a, np.ndarray) and _rel(a, b) <= 1e-12
+    assert not np.array_equal(ref.mode.variance, simulate(0.5, 3, **dict(kw, seed=6)).mode.variance)
+
+
+def test_strict_run_resumes_bit_identically_and_draws_philox(tmp_path):
+    """Off numpy the noise is Philox: checkpoints (its state as JSON) resume to the same numbers,
+    and the numbers are not numpy's (another stream)."""
+    from validation import simulate
+    kw = dict(steps=200, burn_in=0.0, realizations=2, seed=3, segment=64, batch=1, backend="array_api_strict")
+    ref = simulate(0.3, 2, **kw)
+    ck = str(tmp_path / "ck")
+    assert simulate(0.3, 2, checkpoint=ck, stop_after_segments=1, **kw) is None
+    resumed = simulate(0.3, 2, checkpoint=ck, **kw)
+    assert np.array_equal(ref.mode.variance, resumed.mode.variance) and np.array_equal(ref.mode.C, resumed.mode.C)
+    numpy = simulate(0.3, 2, **dict(kw, backend="numpy"))
+    assert not np.allclose(numpy.mode.variance, ref.mode.variance, rtol=1e-3)
+    assert simulate(0.3, 2, checkpoint=str(tmp_path / "ck2"), stop_after_segments=1, **kw) is None
+    with pytest.raises(ValueError, match="different parameters"):  # the backend is part of the identity
+        simulate(0.3, 2, checkpoint=str(tmp_path / "ck2"), **dict(kw, backend="numpy"))
+
+
+def test_philox_noise_has_the_exact_linear_statistics():
+    """The Philox stream of a non-numpy backend drives the exact (etd, linear) step: Γ_stat of
+    every class matches 1/(2 g|n|^4) within 4 standard errors."""
+    from validation import simulate
+    g = 1.0
+    res = simulate(g, 2, linear=True, time=10.0, realizations=8, seed=2, backend="array_api_strict")
+    z = (res.n2class.gamma_static - g * res.n2class.labels.astype(float) ** 2) / res.n2class.gamma_static_err
+    print("z", z)
+    assert np.all(np.abs(z) < 4.0)
+
+
+def test_sample_on_array_api_strict_equals_numpy(monkeypatch):
+    """A tuned chain (burn-in, frozen ε, measured trajectories) from the same state and momenta:
+    the strict chain's numbers equal numpy's to 1e-12."""
+    from validation import sample
+    _same_noise_everywhere(monkeypatch)
+    kw = dict(chains=2, trajectories=12, burn_in=8, seed=4)
+    ref = sample(0.2, 3, **kw)
+    got = sample(0.2, 3, backend="array_api_strict", **kw)
+    assert got.backend == "array_api_strict" and got.summary()["backend"] == "array_api_strict"
+    assert "backend" not in ref.summary() and ref.acceptance == got.acceptance
+    assert np.array_equal(ref.nleap_chains, got.nleap_chains)
+    for a, b in ((got.states, ref.states), (got.mode_variance, ref.mode_variance),
+                 (got.shell.gamma_static, ref.shell.gamma_static), (got.eps_chains, ref.eps_chains)):
+        assert isinstance(a, np.ndarray) and _rel(np.abs(a), np.abs(b)) <= 1e-12
+    assert _rel(got.states.real, ref.states.real) <= 1e-12 and _rel(got.states.imag, ref.states.imag) <= 1e-12
+
+
+def test_leapfrog_and_hamiltonian_on_array_api_strict_equal_numpy():
+    from validation.engine import sampler as S
+    lat, model, mass, v0 = S._setup(0.3, NMAX, "exact")
+    rng = np.random.default_rng(1)
+    q = np.stack([gaussian_field(rng, lat, v0) for _ in range(2)])
+    p = np.stack([gaussian_field(rng, lat, 2 * mass) for _ in range(2)])
+    q[..., 0, 0] = p[..., 0, 0] = 0
+    f, U = S._force_energy(model, q)
+    out = S.leapfrog(model, lat, mass, q, p, f, 0.2, 5)
+    qs, ps, ms = STRICT.asarray(q), STRICT.asarray(p), STRICT.asarray(mass)
+    fs, Us = S._force_energy(model, qs)
+    _close(fs, f)
+    _close(Us, U)
+    for got, want in zip(S.leapfrog(model, lat, ms, qs, ps, fs, 0.2, 5), out):
+        _close(got, want)
+    _close(S.kinetic(lat, ms, ps), S.kinetic(lat, mass, p))
+    assert np.abs(out[0] - q).max() > 0.1 * np.abs(q).max()  # the trajectory moved
+
+
+def test_multitau_on_array_api_strict_equals_numpy():
+    from validation.engine.measure import MultiTau
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal((150, 2, 5)) + 1j * rng.standard_normal((150, 2, 5))
+    host, dev = MultiTau(3, 4, (2, 5), block=8), MultiTau(3, 4, (2, 5), block=8, backend=STRICT)
+    for t in range(150):
+        host.add(x[t])
+        dev.add(STRICT.asarray(x[t]))
+    st = dev.state()
+    assert isinstance(st["hist"], np.ndarray) and isinstance(st["acc"], np.ndarray)
+    for a, b in zip(dev.sums(), host.sums()):
+        assert isinstance(a, np.ndarray) and np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
+
+
+def test_backend_in_the_spec_hash_only_off_numpy():
+    import dataclasses
+    from validation import build_spec
+    from validation.engine.runner import spec_hash
+    spec = build_spec(0.5, 4)
+    assert spec.backend == "numpy"
+    d = dataclasses.asdict(spec)
+    del d["backend"]
+    assert spec_hash(spec) == spec_hash(d)  # numpy: the hash of a spec without a backend
+    strict = build_spec(0.5, 4, backend="array_api_strict")
+    assert strict.backend == "array_api_strict" and spec_hash(strict) != spec_hash(spec)
+    assert build_spec(0.5, 4, backend="auto").backend in ("numpy", "cupy", "torch")
+    with pytest.raises(ValueError, match="backend must be one of"):
+        build_spec(0.5, 4, backend="jax")
+
+
+@pytest.mark.parametrize("command", ["simulate", "sample"])
+def test_cli_backend_option(command, capsys):
+    from validation.cli import main
+    args = [command, "--g", "0.5", "--nmax", "2", "--json", "--no-progress"]
+    args += ["--time", "0.1", "--realizations", "2"] if command == "simulate" else \
+        ["--chains", "2", "--trajectories", "5", "--burn-in", "4"]
+    assert main(args + ["--backend", "array_api_strict"]) == 0
+    assert '"backend": "array_api_strict"' in capsys.readouterr().out
+    for name in ("cupy", "torch"):
+        if importlib.util.find_spec(name) is None:
+            assert main(args + ["--backend", name]) == 2
+            err = capsys.readouterr().err
+            assert err.count("\n") == 1 and "not installed" in err and "Traceback" not in err

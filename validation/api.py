@@ -38,7 +38,12 @@ richardson (run dt and dt/2 and extrapolate the statics with `validation.richard
 the result is then dt/2), initial (start from equilibrium states, e.g. the sampler's:
 `validation.initial`; burn-in 0) and target_error / target_class (add batches of realizations
 until the relative standard error of Γ_dyn and Γ_stat of one |n|^2 class is <= target_error, with
-a cost estimate from the pilot batch).
+a cost estimate from the pilot batch), and backend (`validation.engine.backend`: "numpy", the
+default, "cupy", "torch", "array_api_strict" or "auto"; the state, the step and the online
+measurements on that library's device, results numpy on the host; a backend other than numpy
+draws its noise from Philox instead of PCG64, so its numbers agree with numpy's statistically,
+not bit for bit, and it is part of the run's checkpoint identity and of the result's
+``extra['backend']`` and JSON summary).
 
 The result: run data (dt, steps, burn_in_steps, wall_seconds = elapsed wall-clock time of the
 stepping phase of this call (a resumed run counts only its own part); extra['chunk_step_seconds']
@@ -62,6 +67,7 @@ import sce
 from sce.checks import check_g, check_nmax, check_scale
 from sce.cli_util import json_value
 
+from .engine.backend import run_backend
 from .engine.ensemble import run_ensemble
 from .engine.integrators import C_ETD, INTEGRATORS, paper_duration, pow2_below, tau_max
 from .engine.lattice import CompactLattice, gamma_sce
@@ -105,7 +111,9 @@ class SimulationSpec(RunParameters):
 
     gamma_max = max_n Γ_n (the discrete SCE rates, or 4 g nmax^4 for the linear model);
     gamma_nl = max_n (Γ_SCE,n - g|n|^4), the largest nonlinear rate (0 for the linear model);
-    levels, p: the multiple-tau correlator (validation.engine.measure).
+    levels, p: the multiple-tau correlator (validation.engine.measure); backend: the array
+    backend the chunks run on (`validation.engine.backend`; part of the checkpoints' identity
+    unless numpy).
     """
 
     fft_workers: int
@@ -115,6 +123,7 @@ class SimulationSpec(RunParameters):
     p: int
     gamma_max: float
     gamma_nl: float
+    backend: str = "numpy"
 
     @property
     def total_steps(self) -> int:
@@ -167,6 +176,7 @@ class SimulationResult(RunParameters):
             "seed": self.seed, "integrator": self.integrator, "dealias": self.dealias,
             "linear": self.linear, "operator": self.operator, "fit_window": list(self.fit_window),
             "wall_seconds": self.wall_seconds, "version": self.version,
+            **({"backend": self.extra["backend"]} if "backend" in self.extra else {}),
             "shells": rows("n", self.shell), "classes": rows("n2", self.n2class)})
 
     def save(self, path: str):
@@ -283,7 +293,7 @@ def _check_memory(nmax, dealias, batch, R, workers, levels, p, linear):
 def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
                integrator="etd", dealias="exact", linear=False, operator=None,
                fft_workers=1, batch=None, burn_in=None, sample_every=1, max_lag=None,
-               p=16, workers=1) -> SimulationSpec:
+               p=16, workers=1, backend="numpy") -> SimulationSpec:
     """Validate the arguments of `simulate` and resolve the default rules (module docstring).
 
     A run whose `memory_estimate` exceeds `available_memory` is refused before anything is
@@ -323,6 +333,7 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
         if workers > 1:  # enough chunks to keep every worker busy (results do not change)
             batch = max(1, min(batch, -(-R // workers)))
     batch = _integer("batch", batch)
+    backend = run_backend(backend, workers)
     _check_memory(nmax, dealias, batch, R, workers, 1, p, linear)  # before the lattice SCE solve
     gamma_max, gamma_nl = _rates(g, nmax, linear)
     if dt is None:
@@ -363,7 +374,7 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
                           seed=seed, integrator=integrator, dealias=dealias, linear=bool(linear),
                           operator=operator, fft_workers=fft_workers, batch=batch,
                           sample_every=sample_every, levels=int(levels), p=p,
-                          gamma_max=gamma_max, gamma_nl=gamma_nl)
+                          gamma_max=gamma_max, gamma_nl=gamma_nl, backend=backend)
 
 
 def _run_data(spec: SimulationSpec, *, executor, workers, checkpoint, progress, segment,
@@ -408,7 +419,8 @@ def _result(spec: SimulationSpec, data: dict, fit_window) -> SimulationResult:
         realizations=R, seed=spec.seed, integrator=spec.integrator, dealias=spec.dealias,
         linear=spec.linear, operator=spec.operator, sample_every=spec.sample_every,
         fit_window=tuple(float(x) for x in fit_window), wall_seconds=elapsed, elapsed_seconds=elapsed,
-        extra=dict(chunk_step_seconds=data["step_seconds"]),
+        extra=dict(chunk_step_seconds=data["step_seconds"],
+                   **({} if spec.backend == "numpy" else {"backend": spec.backend})),
         version=sce.__version__, lags=lags, shell=st["shell"], n2class=st["class"],
         mode=ModeStatistics(mv, mve, mode_C))
 
@@ -518,7 +530,7 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed
              sample_every=1, fit_window=(0.0, 2.0), max_lag=None, progress=False,
              richardson=False, initial=None, target_error=None, target_class=1,
              max_realizations=MAX_REALIZATIONS, log=None, segment=None,
-             stop_after_segments=None) -> SimulationResult | None:
+             stop_after_segments=None, backend="numpy") -> SimulationResult | None:
     """Run an ensemble of eq:langevin equ nondim and measure statics and dynamics (module doc).
 
     realizations: default 8, or the number of `initial` states.
@@ -546,6 +558,9 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed
     ``extra['coarse']`` ({"shell": Statistics, "class": Statistics, "dt": dt}). Costs 1.5 x the
     dt/2 run.
 
+    backend: the array backend of the run (module docstring); a library that is missing, or a
+    GPU backend with workers > 1, is a ValueError.
+
     segment: steps per segment, the interval between checkpoints (a multiple of 64; default about
     1.5e8 grid points x steps). stop_after_segments (for tests of resume): stop, as if interrupted,
     after that many segments, leaving the checkpoints behind, and return None.
@@ -564,7 +579,7 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed
     kw = dict(dt=dt, steps=steps, time=time, realizations=realizations, seed=seed,
               integrator=integrator, dealias=dealias, linear=linear, operator=operator,
               fft_workers=fft_workers, batch=batch, burn_in=burn_in, sample_every=sample_every,
-              max_lag=max_lag, workers=workers)
+              max_lag=max_lag, workers=workers, backend=backend)
     if initial is not None:  # the arguments first (build_spec's messages), then the states against them
         base = build_spec(g, nmax, **dict(kw, realizations=realizations or 1))
         initial = initial_states(initial, base.g, base.nmax, base.dealias, realizations)

@@ -23,6 +23,7 @@ from sce.cli_util import ArgumentParser, dumps
 
 from . import report, verdict
 from .api import simulate
+from .engine.backend import BACKENDS
 from .engine.integrators import BlowUpError
 from .engine.runner import remove_checkpoint
 from .io import HDF5_SUFFIXES, require_h5py
@@ -68,6 +69,16 @@ def add_simulate_arguments(p: argparse.ArgumentParser):
                         "checkpoints FILE.ckpt/ while running")
     p.add_argument("--json", action="store_true", help="print a JSON summary (shells and |n|^2 classes)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_backend_argument(p)
+
+
+def add_backend_argument(p: argparse.ArgumentParser):
+    """--backend of simulate and sample (validation.engine.backend)."""
+    p.add_argument("--backend", choices=BACKENDS, default="numpy",
+                   help="array library of the engine: numpy (default); cupy (CUDA, pip install '.[gpu]'); torch "
+                        "(CUDA if available); auto (a GPU if one is found, else numpy); array_api_strict (a "
+                        "portability check, slow). Results are numpy on the host; other backends draw their noise "
+                        "from Philox, so they agree with numpy statistically, not bit for bit")
 
 
 def run_simulate(a) -> int:
@@ -86,7 +97,7 @@ def run_simulate(a) -> int:
                        workers=a.workers, checkpoint=ckpt, burn_in=a.burn_in,
                        progress=not a.no_progress, richardson=a.richardson, initial=a.initial,
                        target_error=a.target_error, target_class=a.target_class,
-                       log=lambda line: sys.stderr.write(f"{a.prog}: {line}\n"))
+                       log=lambda line: sys.stderr.write(f"{a.prog}: {line}\n"), backend=a.backend)
     except BlowUpError as e:
         sys.stderr.write(f"{a.prog}: {e}\n")
         return 1
@@ -140,6 +151,7 @@ def add_sample_arguments(p: argparse.ArgumentParser):
                    help="write FILE.npz: states (R, 2n_max+1, n_max+1) complex128, the final state of each chain, with g, nmax, dealias, seed")
     p.add_argument("--json", action="store_true", help="print a JSON summary (shells and |n|^2 classes)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_backend_argument(p)
 
 
 def run_sample(a) -> int:
@@ -153,7 +165,7 @@ def run_sample(a) -> int:
                      seed=a.seed, executor=executor, workers=a.workers, checkpoint=a.checkpoint,
                      target_error=a.target_error, target_shell=a.target_shell, mass=a.mass, eps=a.eps,
                      nleap=a.nleap, linear=a.linear, progress=not a.no_progress,
-                     log=lambda line: sys.stderr.write(line + "\n"))
+                     log=lambda line: sys.stderr.write(line + "\n"), backend=a.backend)
     finally:
         close()
     if out:

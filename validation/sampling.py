@@ -27,6 +27,14 @@ States file (``SampleResult.save_states``, ``--save-states``): an .npz with ``st
 of shape (R, 2n_max+1, n_max+1), the final state of each chain in the compact rfft layout of
 `validation.engine.lattice` (docs/numerics.md, "rfft layout weights"; the R chains are independent
 equilibrium samples), and the scalars ``g``, ``nmax``, ``dealias``, ``seed``.
+
+``backend`` (`validation.engine.backend`: "numpy", the default, "cupy", "torch",
+"array_api_strict" or "auto"): the chains' state, leapfrog, kinetic energy and accept step on
+that library's device; the momenta and accept uniforms come from each chain's generator (numpy:
+PCG64; any other backend: Philox from the same SeedSequence child), so a backend is reproducible
+on its own and agrees with numpy statistically, not bit for bit. Results and states are numpy
+on the host; the backend is part of the checkpoints' identity unless numpy, and of the result
+(``backend``, in the JSON summary when not numpy).
 """
 from __future__ import annotations
 
@@ -42,6 +50,7 @@ import sce
 from sce.cli_util import json_value
 
 from .engine import sampler
+from .engine.backend import run_backend
 from .engine.lattice import CompactLattice
 from .engine.measure import static_statistics
 from .engine.runner import make_executor, progress_bar, run_tasks
@@ -95,6 +104,7 @@ class SampleResult:
     n2class: StaticStatistics
     mode_variance: np.ndarray
     states: np.ndarray
+    backend: str = "numpy"
 
     def summary(self) -> dict:
         """The --json summary (strict JSON values: NaN -> None)."""
@@ -111,7 +121,8 @@ class SampleResult:
             "mass": self.mass, "chains": self.chains, "trajectories": self.trajectories,
             "burn_in": self.burn_in, "seed": self.seed, "acceptance": self.acceptance,
             "eps": self.eps, "nleap": self.nleap, "wall_seconds": self.wall_seconds,
-            "version": self.version, "shells": rows("n", self.shell, tau), "classes": rows("n2", self.n2class)})
+            "version": self.version, **({} if self.backend == "numpy" else {"backend": self.backend}),
+            "shells": rows("n", self.shell, tau), "classes": rows("n2", self.n2class)})
 
     def save(self, path: str):
         """Write the result (parameters, per-mode variances, shell and class statics, τ_int) to .npz."""
@@ -149,7 +160,7 @@ def _check_int(name, x, lo):
 
 
 def _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps, nleap, dealias, linear,
-                target_error, target_shell):
+                target_error, target_shell, backend):
     if not isinstance(g, (int, float, np.floating, np.integer)) or isinstance(g, bool) \
             or not math.isfinite(g) or g < 0:
         _bad(f"g must be a finite number >= 0, got {g!r}")
@@ -178,6 +189,7 @@ def _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps
     _check_int("target_shell", target_shell, 1)
     if target_shell > nmax:
         _bad(f"target_shell must be <= nmax = {nmax}, got {target_shell}")
+    return run_backend(backend, workers)
 
 
 def _relative_error(states: list, lat: CompactLattice, k: int) -> float:
@@ -205,13 +217,13 @@ def _result(spec, states, wall, mass, linear) -> SampleResult:
         eps=float(np.median(eps_c)), nleap=int(np.median(nleap_c)), eps_chains=eps_c, nleap_chains=nleap_c,
         tau_int=tau, tau_int_err=tau_err, wall_seconds=wall, version=sce.__version__,
         shell=st["shell"], n2class=st["class"], mode_variance=var.mean(0).reshape(lat.shape),
-        states=np.stack([s["q"][0] for s in states]))
+        states=np.stack([s["q"][0] for s in states]), backend=spec["backend"])
 
 
 def sample(g, nmax, *, chains=4, trajectories=1000, burn_in=200, seed=0, executor: Executor | None = None,
            workers=1, checkpoint=None, target_error=None, target_shell=1, mass="scsa", eps=None, nleap=None,
            dealias="exact", linear=False, progress=False, log=None, segment=SEGMENT,
-           stop_after_segments=None) -> SampleResult | None:
+           stop_after_segments=None, backend="numpy") -> SampleResult | None:
     """Sample exp(-2E) with R = `chains` HMC chains and measure the statics (module docstring).
 
     trajectories: measured trajectories per chain after `burn_in` (with target_error: the cap).
@@ -222,13 +234,14 @@ def sample(g, nmax, *, chains=4, trajectories=1000, burn_in=200, seed=0, executo
     standard error of shell `target_shell` and an ETA. log: a callable receiving text lines (the
     target-error cost estimate). segment: trajectories per checkpointed segment; stop_after_segments
     (for tests of resume): stop as if interrupted (see
-    `validation.engine.runner.run_tasks`; a stopped run returns None).
+    `validation.engine.runner.run_tasks`; a stopped run returns None). backend: the array backend
+    of the chains (module docstring; a missing library is a ValueError).
     """
-    _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps, nleap, dealias, linear,
-                target_error, target_shell)
+    backend = _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps, nleap, dealias,
+                          linear, target_error, target_shell, backend)
     spec = dict(g=float(g), nmax=int(nmax), dealias=dealias, linear=bool(linear), mass=mass, seed=int(seed),
                 realizations=int(chains), eps=None if eps is None else float(eps),
-                nleap=None if nleap is None else int(nleap), burn_in=int(burn_in), tune=True)
+                nleap=None if nleap is None else int(nleap), burn_in=int(burn_in), tune=True, backend=backend)
     lat = CompactLattice(spec["nmax"])
     own = executor is None
     ex, close = make_executor(int(workers)) if own else (executor, lambda: None)

@@ -29,14 +29,14 @@ import numpy as np
 import scipy.fft
 
 __all__ = ["BACKENDS", "Backend", "HostConstants", "complex_from", "device_of", "forward_fft", "namespace",
-           "resolve", "to_host"]
+           "resolve", "run_backend", "to_host"]
 
 _NUMPY_IS_ARRAY_API = np.lib.NumpyVersion(np.__version__) >= "2.0.0"
 
 BACKENDS = ("numpy", "cupy", "torch", "array_api_strict", "auto")
 
 _INSTALL = {
-    "cupy": "CuPy (pip install 'sce[gpu]', or the cupy-cudaXXx wheel matching the CUDA driver)",
+    "cupy": "CuPy (pip install \".[gpu]\" in the checkout, or the cupy-cudaXXx wheel matching the CUDA driver)",
     "torch": "PyTorch (see pytorch.org for the wheel matching the CUDA driver)",
     "array_api_strict": "array-api-strict (pip install array-api-strict)",
 }
@@ -246,3 +246,13 @@ def resolve(backend: str = "numpy") -> Backend:
     if not isinstance(backend, str) or backend not in _MAKERS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     return _resolved(backend)
+
+
+def run_backend(backend, workers: int = 1) -> str:
+    """The concrete backend name a run records (``"auto"`` resolved), after checking that it is
+    usable here (ValueError if unknown or not installed). A GPU is driven by one process, so a
+    device backend refuses workers > 1 (CUDA state does not survive the fork of a process pool)."""
+    b = resolve(backend)
+    if workers > 1 and str(b.device) != "cpu" and b.name != "array_api_strict":
+        raise ValueError(f"backend {b.name!r} runs on {b.device}: use workers = 1 (one process drives the device)")
+    return b.name
