@@ -1,7 +1,8 @@
 """The HMC sampler of exp(-2E) (validation.engine.sampler, validation.sampling, ``sample``).
 
 Exactness: the linear model's 1/(2g|n|⁴); at n_max = 1 an independent importance-sampling
-integral of a directly summed energy; leapfrog reversibility and ⟨exp(-ΔH)⟩ = 1; an unadjusted
+integral of a directly summed energy; leapfrog reversibility and ⟨exp(-ΔH)⟩ = 1; force and energy from one set of transforms (a
+trajectory costs L forces); an unadjusted
 chain at a large step is biased where the Metropolis-adjusted one is not. Reproducibility:
 resume and worker count give bit-identical numbers. Then τ_int on a series with a known answer,
 the tuning rule, the target-error mode, the states file and the command line.
@@ -155,6 +156,30 @@ def test_unadjusted_chain_is_biased_adjusted_is_not(rng):
     rel_un = 1.0 / (2 * var) / exact - 1
     print("unadjusted: rel. deviation", rel_un)
     assert np.all(rel_un < -0.2)
+
+
+@pytest.mark.parametrize("linear", [False, True])
+def test_force_and_energy_from_one_set_of_transforms(rng, linear):
+    """drift_and_energy gives drift's and energy's numbers bit for bit, and a trajectory of L
+    leapfrog steps costs L Airy sources (one per force; the end point's energy comes free)."""
+    from validation.engine.noise import gaussian_field
+
+    lat, model, mass, v0 = S._setup(0.3, 3, "exact", linear=linear)
+    q = np.stack([gaussian_field(rng, lat, v0) for _ in range(2)])
+    f, e = model.drift_and_energy(q)
+    assert np.array_equal(f, model.drift(q)) and np.array_equal(e, model.energy(q))
+    if linear:
+        return
+    calls = []
+    source = model._source_half
+    model._source_half = lambda *a: calls.append(1) or source(*a)
+    try:
+        spec = dict(g=0.3, nmax=3, dealias="exact", mass="sce", seed=1, realizations=1, eps=0.3, nleap=5,
+                    burn_in=0)
+        S.run_chain(spec, S.init_chain(spec, 0), 4)
+    finally:
+        del model._source_half
+    assert len(calls) == 1 + 4 * 5  # the start of the segment, then L per trajectory
 
 
 def test_resume_and_workers_are_bit_identical(tmp_path):
