@@ -8,8 +8,11 @@ their device), n_max and batch B (realizations stepped as one array), with exact
              counts the waits for a core; for a GPU backend it is the host's share);
   noise      drawing the normals on the host, moving them to the device and assembling the
              increments, per realization-step (validation.engine.noise);
-  to_host    moving the state to the host, as a measurement on host statistics needs, per
-             realization and measurement;
+  measure    one sample into the online correlator (validation.engine.measure.MultiTau, on the
+             backend's device: the measurements need no transfer), its block correlations
+             included, per realization-step;
+  to_host    moving the state to the host, per realization: what the end of a segment (a
+             checkpoint) costs, and what a measurement would cost if it were made on the host;
   MB         the estimated working set of the batch (16 M^2 doubles per realization); a batch
              whose estimate exceeds a quarter of the free memory (host or device) is skipped.
 usage: python benchmarks/bench_backends.py [--nmax 20 64 128 256] [--batch 1 64 1024] [--repeats 3]
@@ -26,6 +29,7 @@ import numpy as np
 sys.path.insert(0, ".")
 from validation.engine.backend import resolve  # noqa: E402
 from validation.engine.integrators import ETD  # noqa: E402
+from validation.engine.measure import MultiTau  # noqa: E402
 from validation.engine.model import FvKModel  # noqa: E402
 from validation.engine.noise import assemble_unit_noise, draw_normals, noise_generator  # noqa: E402
 
@@ -86,14 +90,20 @@ def bench(backend, nmax, B, repeats):
     def to_host():
         backend.to_host(xi)
 
+    mt = MultiTau(4, 16, (B, lat.shape[0] * lat.shape[1]), backend=backend)
+
+    def measure():
+        mt.add(backend.xp.reshape(xi, (B, -1)))
+
     first, _ = timed(backend, step, 1)  # warm-up: plans, buffers, constants on the device
     n = max(2, int(0.2 / max(first, 1e-6)))
-    res = {k: [] for k in ("step", "cpu", "noise", "to_host")}
+    res = {k: [] for k in ("step", "cpu", "noise", "measure", "to_host")}
     for _ in range(repeats):
         wall, cpu = timed(backend, step, n)
         res["step"].append(wall / B)
         res["cpu"].append(cpu / B)
         res["noise"].append(timed(backend, noise, max(1, n // BLOCK))[0] / (B * BLOCK))
+        res["measure"].append(timed(backend, measure, max(64, n))[0] / B)
         res["to_host"].append(timed(backend, to_host, n)[0] / B)
     return model.M, {k: statistics.median(v) * 1e6 for k, v in res.items()}
 
@@ -106,10 +116,10 @@ def main(argv=None):
     a = ap.parse_args(argv)
     backends, gpu = present_backends()
     print(f"# {'GPU found' if gpu else 'no GPU found'}; load average {os.getloadavg()[0]:.1f} on "
-          f"{os.cpu_count()} cores; us per realization-step (to_host: per realization and measurement), "
+          f"{os.cpu_count()} cores; us per realization-step (to_host: per realization), "
           f"medians of {a.repeats}; etd, exact dealiasing, float64")
     print(f"{'backend':>16} {'device':>10} {'nmax':>5} {'M':>5} {'B':>5} {'MB':>7} {'step':>10} {'cpu':>10} "
-          f"{'noise':>8} {'to_host':>8}")
+          f"{'noise':>8} {'measure':>8} {'to_host':>8}")
     for b in backends:
         for nmax in a.nmax:
             for B in a.batch:
@@ -121,7 +131,8 @@ def main(argv=None):
                     print(f"{head} {'skipped: memory':>10}", flush=True)
                     continue
                 M, m = bench(b, nmax, B, a.repeats)
-                print(f"{head} {m['step']:10.1f} {m['cpu']:10.1f} {m['noise']:8.2f} {m['to_host']:8.2f}",
+                print(f"{head} {m['step']:10.1f} {m['cpu']:10.1f} {m['noise']:8.2f} {m['measure']:8.2f} "
+                      f"{m['to_host']:8.2f}",
                       flush=True)
 
 
