@@ -6,8 +6,9 @@ their device), n_max and batch B (realizations stepped as one array), with exact
              wall clock (the device synchronised), median of --repeats, per realization-step;
   cpu        the process CPU time of the same steps (on a loaded machine the wall clock also
              counts the waits for a core; for a GPU backend it is the host's share);
-  noise      drawing the normals on the host, moving them to the device and assembling the
-             increments, per realization-step (validation.engine.noise);
+  noise      drawing a block of noise and assembling the increments, per realization-step
+             (validation.engine.noise: numpy draws PCG64 normals on the host; every other
+             backend the counter-based Philox4x32-10 on its device);
   measure    one sample into the online correlator (validation.engine.measure.MultiTau, on the
              backend's device: the measurements need no transfer), its block correlations
              included, per realization-step;
@@ -31,7 +32,7 @@ from validation.engine.backend import resolve  # noqa: E402
 from validation.engine.integrators import ETD  # noqa: E402
 from validation.engine.measure import MultiTau  # noqa: E402
 from validation.engine.model import FvKModel  # noqa: E402
-from validation.engine.noise import assemble_unit_noise, draw_normals, noise_generator  # noqa: E402
+from validation.engine.noise import noise_stream, unit_noise_batch  # noqa: E402
 
 G, DT, BLOCK = 0.5, 1e-7, 8
 BYTES_PER_M2 = 16 * 8  # the working set of one realization, in bytes per grid point
@@ -76,16 +77,17 @@ def bench(backend, nmax, B, repeats):
     model = FvKModel(G, nmax, "exact")
     stepper = ETD(model, DT)
     lat = model.lattice
-    rngs = [noise_generator(s, backend.name) for s in np.random.SeedSequence(1).spawn(B)]
+    rngs = [noise_stream(s, backend.name) for s in np.random.SeedSequence(1).spawn(B)]
+    on = None if backend.name == "numpy" else backend
     # a smooth small state that stays bounded over the timed steps
     xi = backend.asarray(np.broadcast_to(1e-3 / (1.0 + lat.n4), (B,) + lat.shape).astype(complex))
-    w = assemble_unit_noise(backend.asarray(draw_normals(rngs, lat, 1)), lat)[0, ...]
+    w = unit_noise_batch(rngs, lat, 1, on)[0, ...]
 
     def step():
         stepper.step(xi, w)
 
     def noise():
-        assemble_unit_noise(backend.asarray(draw_normals(rngs, lat, BLOCK)), lat)
+        unit_noise_batch(rngs, lat, BLOCK, on)
 
     def to_host():
         backend.to_host(xi)

@@ -1,6 +1,10 @@
 """The engine on other array namespaces: array_api_strict (the standard and nothing else) must give
-the numpy numbers, so no numpy-only call hides in the model, the integrators or the noise assembly."""
+the numpy numbers, so no numpy-only call hides in the model, the integrators, the noise, the
+measurements or the sampler; whole simulate and sample runs, fed the same noise, agree to 1e-12.
+The counter-based generator of the non-numpy backends: known answers, statistics, counters."""
 import importlib.util
+import json
+import math
 
 import numpy as np
 import pytest
@@ -10,7 +14,7 @@ from validation.engine.integrators import ETD, Euler
 from validation.engine.lattice import CompactLattice, gamma_sce
 from validation.engine.model import FvKModel
 from validation.engine.noise import (assemble_unit_noise, draw_normals, gaussian_field, generator_from_state,
-                                     noise_generator, unit_noise_batch)
+                                     generator_state, noise_generator, unit_noise_batch)
 
 NMAX, G = 4, 0.3
 STRICT = resolve("array_api_strict")
@@ -128,7 +132,7 @@ def _same_noise_everywhere(monkeypatch):
     strict run and a numpy run see the same noise."""
     from validation.engine import ensemble, sampler
     pcg = lambda seq, backend="numpy": noise_generator(seq)  # noqa: E731
-    monkeypatch.setattr(ensemble, "noise_generator", pcg)
+    monkeypatch.setattr(ensemble, "noise_stream", pcg)
     monkeypatch.setattr(sampler, "noise_generator", pcg)
 
 
@@ -267,3 +271,53 @@ def test_cli_backend_option(command, capsys):
             assert main(args + ["--backend", name]) == 2
             err = capsys.readouterr().err
             assert err.count("\n") == 1 and "not installed" in err and "Traceback" not in err
+
+
+# ---------------------------------------------------------------------------------------------
+# the counter-based device generator of the non-numpy backends
+@pytest.mark.parametrize("counter,key,want", [
+    ((0, 0, 0, 0), (0, 0), (0x6627e8d5, 0xe169c58d, 0xbc57ac4c, 0x9b00dbd8)),
+    ((0xffffffff,) * 4, (0xffffffff,) * 2, (0x408f276d, 0x41c83b0e, 0xa20bc7c6, 0x6d5451fd)),
+    ((0x243f6a88, 0x85a308d3, 0x13198a2e, 0x03707344), (0xa4093822, 0x299f31d0),
+     (0xd16cfe09, 0x94fdcceb, 0x5001e420, 0x24126ea1))])
+def test_philox4x32_known_answers(counter, key, want):
+    """The known-answer vectors of Philox4x32-10's reference implementation (Random123), in numpy
+    and in the strict namespace."""
+    from validation.engine.noise import philox4x32
+    for xp in (np, STRICT.xp):
+        words = [xp.asarray([w], dtype=xp.int64) for w in counter + key]
+        assert tuple(int(to_host(o)[0]) for o in philox4x32(*words)) == want
+
+
+def test_counter_normals_are_standard_normal_and_counter_based():
+    from validation.engine.noise import CounterNormals, counter_normals
+    seqs = np.random.SeedSequence(11).spawn(4)
+    streams = [CounterNormals.from_seed(s) for s in seqs]
+    z = counter_normals(streams, 50_001, np)  # odd: the last pair is cut
+    assert z.shape == (4, 50_001) and all(s.block == 1 for s in streams)
+    n = z.size
+    assert abs(z.mean()) < 5 / math.sqrt(n) and abs(z.var() - 1) < 5 * math.sqrt(2 / n)
+    assert abs(np.mean(np.abs(z) > 2) - 0.0455) < 5 * math.sqrt(0.0455 / n)  # the tails, not just two moments
+    assert abs(np.mean(z[:, 1:] * z[:, :-1])) < 5 / math.sqrt(n)  # neighbours (a Box-Muller pair) uncorrelated
+    # block b of a stream: a function of its key and b only (not of the batch, nor of the past)
+    later = counter_normals(streams, 100, np)
+    alone = counter_normals([CounterNormals(streams[2].key, 1)], 100, np)
+    assert np.array_equal(alone[0], later[2]) and not np.array_equal(later[2], z[2, :100])
+    resumed = generator_from_state(json.loads(json.dumps(generator_state(streams[3]))))
+    assert np.array_equal(counter_normals([resumed], 100, np), counter_normals([streams[3]], 100, np))
+    # on the device: the same numbers
+    strict = [CounterNormals.from_seed(s) for s in seqs]
+    assert np.array_equal(to_host(counter_normals(strict, 51, STRICT.xp, STRICT.device)), z[:, :51])
+
+
+def test_strict_run_with_device_noise_equals_numpy_fed_the_same_stream(monkeypatch):
+    """The default noise of a strict run (drawn in the strict namespace) is the counter stream's:
+    a numpy run given the same streams gives the same numbers to 1e-12."""
+    from validation import simulate
+    from validation.engine import ensemble
+    from validation.engine.noise import CounterNormals
+    kw = dict(dt=2.0**-9, steps=130, burn_in=0.0, realizations=2, seed=8)
+    got = simulate(0.4, 3, backend="array_api_strict", **kw)
+    monkeypatch.setattr(ensemble, "noise_stream", lambda seq, backend="numpy": CounterNormals.from_seed(seq))
+    ref = simulate(0.4, 3, **kw)
+    assert _rel(got.mode.variance, ref.mode.variance) <= 1e-12 and _rel(got.mode.C, ref.mode.C) <= 1e-12

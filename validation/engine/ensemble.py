@@ -16,9 +16,9 @@ an uninterrupted run.
 
 Backends (`validation.engine.backend`, ``spec.backend``, default numpy): within a segment the
 chunk's field, its correlator (`MultiTau`) and the blow-up check live on the backend's device;
-the normals are drawn on the host from realization r's generator (numpy: PCG64; every other
-backend: the counter-based Philox, `validation.engine.noise`, from the same SeedSequence child)
-and moved to the device once per block of NOISE_BLOCK steps. A segment's result (field,
+the noise of realization r comes from its stream (numpy: PCG64 on the host; every other backend:
+the counter-based Philox4x32-10 on the device, `validation.engine.noise`, keyed by the same
+SeedSequence child), one block of NOISE_BLOCK steps at a time. A segment's result (field,
 generator states, correlator) is numpy on the host, so checkpoints and results are numpy
 whatever the backend. The initial Gaussian field is drawn on the host with PCG64 on every
 backend.
@@ -40,7 +40,7 @@ from .integrators import INTEGRATORS, BlowUpError
 from .lattice import CompactLattice, gamma_sce
 from .measure import MultiTau
 from .model import FvKModel, grid_size
-from .noise import gaussian_field, generator_from_state, generator_state, noise_generator, unit_noise_batch
+from .noise import gaussian_field, generator_from_state, generator_state, noise_stream, unit_noise_batch
 from .runner import InlineExecutor, progress_bar, run_tasks
 
 NOISE_BLOCK = 64
@@ -113,7 +113,7 @@ def init_chunk(spec, first: int, count: int, initial=None) -> dict:
         init_seq, noise_seq = sq.spawn(2)
         if initial is None:
             xi.append(gaussian_field(np.random.default_rng(init_seq), lat, v0))
-        rng_states.append(generator_state(noise_generator(noise_seq, getattr(spec, "backend", "numpy"))))
+        rng_states.append(generator_state(noise_stream(noise_seq, getattr(spec, "backend", "numpy"))))
     xi = np.stack(xi) if initial is None else initial.states[first:first + count].copy()
     mt = MultiTau(spec.levels, spec.p, (count, xi.shape[1] * xi.shape[2]))
     return dict(first=first, count=count, step=0, xi=xi, rng_states=rng_states, corr=mt.state(),

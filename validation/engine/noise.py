@@ -18,13 +18,18 @@ Reproducibility: each realization owns a `numpy.random.Generator` (`noise_genera
 SeedSequence(seed).spawn(R)); noise for `block` steps is drawn in one call per realization, so a
 realization's numbers depend neither on the batch it is stepped in nor on the number of workers.
 
-Backends (`validation.engine.backend`): the standard normals are always drawn on the host, in
-blocks, and the increments are assembled in the namespace and on the device of the run
-(`assemble_unit_noise` takes its namespace from its input). numpy runs use numpy's default
-generator (PCG64). Every other backend uses the counter-based Philox generator
-(``numpy.random.Philox``) seeded from the same SeedSequence, whose blocks are transferred to the
-device: a run is reproducible per backend and independent of the number of workers, while runs
-on different backends (FFT rounding, other streams) agree statistically, not bit for bit.
+Backends (`validation.engine.backend`): numpy runs use numpy's default generator (PCG64) on the
+host, as always. Every other backend draws the simulator's noise on its device from the
+counter-based Philox4x32-10 generator (`CounterNormals`: Salmon, Moraes, Dror & Shaw, SC'11,
+checked against the known answers of its reference implementation, Random123), keyed per
+realization by 64 bits of the same SeedSequence child: the normals of block b of realization r
+are a pure function of (key_r, b, their index), computed with int64 array arithmetic in the
+run's namespace, so nothing is drawn on the host or copied to the device, and the state is the
+key and the block counter. A run is reproducible per backend and independent of the batch, the
+number of workers and resuming, while runs on different backends (other streams, FFT rounding)
+agree statistically, not bit for bit. The HMC sampler's few random numbers per trajectory
+(momenta, the accept uniform) are drawn on the host: PCG64 with numpy, ``numpy.random.Philox``
+(also counter-based) with the other backends (`noise_generator`).
 """
 from __future__ import annotations
 
@@ -39,15 +44,94 @@ _SQRT_HALF = math.sqrt(0.5)
 
 
 def noise_generator(seed: np.random.SeedSequence, backend: str = "numpy") -> np.random.Generator:
-    """A realization's generator: PCG64 (numpy's default) for numpy, Philox for other backends."""
+    """A host generator: PCG64 (numpy's default) for numpy, Philox for other backends (the sampler's)."""
     if backend == "numpy":
         return np.random.default_rng(seed)
     return np.random.Generator(np.random.Philox(seed))
 
 
-def generator_state(rng: np.random.Generator) -> dict:
-    """The state of a generator as plain JSON values (Philox keeps its counter, key and buffer in
-    uint64 arrays; they become lists of ints), for checkpoints."""
+def noise_stream(seed: np.random.SeedSequence, backend: str = "numpy"):
+    """A realization's Langevin noise stream: PCG64 on the host for numpy, `CounterNormals` (drawn
+    on the device) for every other backend."""
+    if backend == "numpy":
+        return np.random.default_rng(seed)
+    return CounterNormals.from_seed(seed)
+
+
+_MASK32 = 0xFFFFFFFF
+#: Philox4x32 multipliers and Weyl key increments (Salmon et al., SC'11)
+_PHILOX_M = (0xD2511F53, 0xCD9E8D57)
+_PHILOX_W = (0x9E3779B9, 0xBB67AE85)
+
+
+def _mulhilo32(a, m: int):
+    """(hi, lo) 32-bit words of a * m for int64 arrays 0 <= a < 2^32 and m < 2^32, without any
+    intermediate beyond 2^49 (int64 is the widest integer type every array library supports)."""
+    p_hi, p_lo = a * (m >> 16), a * (m & 0xFFFF)
+    mid = p_lo + ((p_hi & 0xFFFF) << 16)
+    return (p_hi >> 16) + (mid >> 32), mid & _MASK32
+
+
+def philox4x32(c0, c1, c2, c3, k0, k1, rounds: int = 10):
+    """The Philox4x32 bijection of the counter (c0..c3) under the key (k0, k1): four int64 arrays
+    of 32-bit words (broadcast together), any array namespace."""
+    for r in range(rounds):
+        if r:
+            k0, k1 = (k0 + _PHILOX_W[0]) & _MASK32, (k1 + _PHILOX_W[1]) & _MASK32
+        hi0, lo0 = _mulhilo32(c0, _PHILOX_M[0])
+        hi1, lo1 = _mulhilo32(c2, _PHILOX_M[1])
+        c0, c1, c2, c3 = hi1 ^ c1 ^ k0, lo1, hi0 ^ c3 ^ k1, lo0
+    return c0, c1, c2, c3
+
+
+class CounterNormals:
+    """A realization's counter-based stream of standard normals (Philox4x32-10, Box-Muller).
+
+    Block b (the b-th call of `normals_batch` for this stream) holds K normals; pair i of them
+    comes from the counter (i mod 2^32, i div 2^32, b mod 2^32, b div 2^32) under the stream's key:
+    two 53-bit uniforms from the four output words (as numpy makes a double from two words),
+    u1, u2 -> sqrt(-2 ln(1 - u1)) (cos 2pi u2, sin 2pi u2)."""
+
+    kind = "Philox4x32-10"
+
+    def __init__(self, key, block: int = 0):
+        self.key, self.block = (int(key[0]), int(key[1])), int(block)
+
+    @classmethod
+    def from_seed(cls, seed: np.random.SeedSequence) -> "CounterNormals":
+        return cls(seed.generate_state(2, np.uint32))
+
+    def state(self) -> dict:
+        return {"bit_generator": self.kind, "key": list(self.key), "block": self.block}
+
+
+def counter_normals(streams, count: int, xp, device=None):
+    """`count` standard normals of the next block of each stream, shape (len(streams), count), as
+    float64 arrays of the namespace xp on `device`; advances each stream by one block."""
+    npair = -(-count // 2)
+    i = xp.arange(npair, dtype=xp.int64, device=device)[None, :]
+    col = lambda v: xp.asarray(v, dtype=xp.int64, device=device)[:, None]  # noqa: E731
+    blocks = [s.block for s in streams]
+    w = philox4x32(i & _MASK32, i >> 32, col([b & _MASK32 for b in blocks]), col([b >> 32 for b in blocks]),
+                   col([s.key[0] for s in streams]), col([s.key[1] for s in streams]))
+    # 53-bit integers (a >> 5) 2^26 + (b >> 6) from two words, exact in float64
+    u1, u2 = (xp.astype(w[0] >> 5, xp.float64) * 67108864.0 + xp.astype(w[1] >> 6, xp.float64),
+              xp.astype(w[2] >> 5, xp.float64) * 67108864.0 + xp.astype(w[3] >> 6, xp.float64))
+    r = xp.sqrt(-2.0 * xp.log1p(-u1 * 2.0**-53))
+    t = (2.0 * math.pi * 2.0**-53) * u2
+    z = xp.reshape(xp.stack([r * xp.cos(t), r * xp.sin(t)], axis=-1), (len(streams), 2 * npair))
+    for s in streams:
+        s.block += 1
+    return z[:, :count]
+
+
+def generator_state(rng) -> dict:
+    """The state of a generator (a numpy Generator or `CounterNormals`) as plain JSON values
+    (Philox keeps its counter, key and buffer in uint64 arrays; they become lists of ints), for
+    checkpoints."""
+    if isinstance(rng, CounterNormals):
+        return rng.state()
+
     def plain(v):
         if isinstance(v, dict):
             return {k: plain(x) for k, x in v.items()}
@@ -55,9 +139,11 @@ def generator_state(rng: np.random.Generator) -> dict:
     return plain(rng.bit_generator.state)
 
 
-def generator_from_state(state: dict) -> np.random.Generator:
-    """The generator whose ``bit_generator.state`` is `state` (PCG64 or Philox; as returned by
-    ``bit_generator.state`` or by `generator_state`)."""
+def generator_from_state(state: dict):
+    """The generator whose state is `state` (PCG64, Philox: a numpy Generator, as from
+    ``bit_generator.state`` or `generator_state`; Philox4x32-10: `CounterNormals`)."""
+    if state["bit_generator"] == CounterNormals.kind:
+        return CounterNormals(state["key"], state["block"])
     bits = {"PCG64": np.random.PCG64, "Philox": np.random.Philox}[state["bit_generator"]]()
     bits.state = state
     return np.random.Generator(bits)
@@ -90,7 +176,12 @@ def assemble_unit_noise(z, lattice: CompactLattice):
 def unit_noise_batch(rngs, lattice: CompactLattice, block: int, backend: Backend | None = None):
     """Noise for a batch of realizations: shape (block, B, 2n+1, n+1), one draw per generator
     (the numbers of `unit_noise` for each generator: realization b's stream does not depend on B),
-    as arrays of `backend` (default: numpy on the host)."""
+    as arrays of `backend` (default: numpy on the host). Numpy generators draw on the host (then
+    the normals are copied to the backend's device); `CounterNormals` streams draw on the device."""
+    if rngs and isinstance(rngs[0], CounterNormals):
+        xp, device = (np, None) if backend is None else (backend.xp, backend.device)
+        z = counter_normals(rngs, block * 2 * lattice.shape[0] * lattice.shape[1], xp, device)
+        return assemble_unit_noise(xp.reshape(z, (len(rngs), block, 2) + lattice.shape), lattice)
     z = draw_normals(rngs, lattice, block)
     return assemble_unit_noise(z if backend is None else backend.asarray(z), lattice)
 
