@@ -14,12 +14,12 @@ variance of a real field); w_0 is real N(0, 1). This is distributed exactly as
 rfft2(norm="forward") of real white noise of unit variance times M on an M x M grid,
 masked to the lattice (docs/numerics.md, "Noise"), without the extra transform.
 
-Reproducibility: each realization owns a `numpy.random.Generator` (`noise_generator`, from
-SeedSequence(seed).spawn(R)); noise for `block` steps is drawn in one call per realization, so a
-realization's numbers depend neither on the batch it is stepped in nor on the number of workers.
+Reproducibility: each realization owns a noise stream (`noise_stream`, from its SeedSequence
+child); noise for `block` steps is drawn in one call per realization, so a realization's numbers
+depend neither on the batch it is stepped in nor on the number of workers.
 
 Backends (`validation.engine.backend`): numpy runs use numpy's default generator (PCG64) on the
-host, as always. Every other backend draws the simulator's noise on its device from the
+host. Every other backend draws the simulator's noise on its device from the
 counter-based Philox4x32-10 generator (`CounterNormals`: Salmon, Moraes, Dror & Shaw, SC'11,
 checked against the known answers of its reference implementation, Random123), keyed per
 realization by 64 bits of the same SeedSequence child: the normals of block b of realization r
