@@ -1,7 +1,8 @@
 """The HMC sampler of exp(-2E) (validation.engine.sampler, validation.sampling, ``sample``).
 
 Exactness: the linear model's 1/(2g|n|⁴); at n_max = 1 an independent importance-sampling
-integral of a directly summed energy; leapfrog reversibility and ⟨exp(-ΔH)⟩ = 1; an unadjusted
+integral of a directly summed energy; leapfrog reversibility and ⟨exp(-ΔH)⟩ = 1; force and energy from one set of transforms (a
+trajectory costs L forces); an unadjusted
 chain at a large step is biased where the Metropolis-adjusted one is not. Reproducibility:
 resume and worker count give bit-identical numbers. Then τ_int on a series with a known answer,
 the tuning rule, the target-error mode, the states file and the command line.
@@ -104,8 +105,8 @@ def test_leapfrog_is_reversible(rng):
     p = gaussian_field(rng, lat, 2 * mass)[None]
     p[..., 0, 0] = 0
     f = S._force(model, lat, q)
-    q1, p1, f1 = S.leapfrog(model, lat, mass, q, p, f, 0.3, 7)
-    q2, p2, _ = S.leapfrog(model, lat, mass, q1, -p1, f1, 0.3, 7)
+    q1, p1, f1, _ = S.leapfrog(model, lat, mass, q, p, f, 0.3, 7)
+    q2, p2, _, _ = S.leapfrog(model, lat, mass, q1, -p1, f1, 0.3, 7)
     assert np.max(np.abs(q2 - q)) < 1e-12 * np.max(np.abs(q))
     assert np.max(np.abs(-p2 - p)) < 1e-12 * np.max(np.abs(p))
     assert np.max(np.abs(q1 - q)) > 0.1 * np.max(np.abs(q))  # it moved
@@ -123,7 +124,7 @@ def test_mean_exp_minus_dH_is_one(rng):
     p = unit_noise(rng, lat, q.shape[0]) * np.sqrt(2 * mass)
     p[..., 0, 0] = 0
     U0, K0 = S.hamiltonian_parts(model, lat, mass, q, p)
-    q1, p1, _ = S.leapfrog(model, lat, mass, q, p, S._force(model, lat, q), eps, L)
+    q1, p1, _, _ = S.leapfrog(model, lat, mass, q, p, S._force(model, lat, q), eps, L)
     U1, K1 = S.hamiltonian_parts(model, lat, mass, q1, p1)
     x = np.exp(-(U1 + K1 - U0 - K0))
     m, se = x.mean(), x.std(ddof=1) / math.sqrt(x.size)
@@ -148,13 +149,37 @@ def test_unadjusted_chain_is_biased_adjusted_is_not(rng):
     acc = np.zeros(lat.shape)
     for t in range(320):
         p = unit_noise(rng, lat, 8) * np.sqrt(2 * mass)
-        q, _, _ = S.leapfrog(model, lat, mass, q, p, S._force(model, lat, q), eps * (0.8 + 0.4 * rng.random()), L)
+        q, _, _, _ = S.leapfrog(model, lat, mass, q, p, S._force(model, lat, q), eps * (0.8 + 0.4 * rng.random()), L)
         if t >= 20:
             acc += np.mean(np.abs(q) ** 2, axis=0)
     var = lat.shell_matrix @ (acc / 300).ravel()
     rel_un = 1.0 / (2 * var) / exact - 1
     print("unadjusted: rel. deviation", rel_un)
     assert np.all(rel_un < -0.2)
+
+
+@pytest.mark.parametrize("linear", [False, True])
+def test_force_and_energy_from_one_set_of_transforms(rng, linear):
+    """drift_and_energy gives drift's and energy's numbers bit for bit, and a trajectory of L
+    leapfrog steps costs L Airy sources (one per force; the end point's energy comes free)."""
+    from validation.engine.noise import gaussian_field
+
+    lat, model, mass, v0 = S._setup(0.3, 3, "exact", linear=linear)
+    q = np.stack([gaussian_field(rng, lat, v0) for _ in range(2)])
+    f, e = model.drift_and_energy(q)
+    assert np.array_equal(f, model.drift(q)) and np.array_equal(e, model.energy(q))
+    if linear:
+        return
+    calls = []
+    source = model._source_half
+    model._source_half = lambda *a: calls.append(1) or source(*a)
+    try:
+        spec = dict(g=0.3, nmax=3, dealias="exact", mass="sce", seed=1, realizations=1, eps=0.3, nleap=5,
+                    burn_in=0)
+        S.run_chain(spec, S.init_chain(spec, 0), 4)
+    finally:
+        del model._source_half
+    assert len(calls) == 1 + 4 * 5  # the start of the segment, then L per trajectory
 
 
 def test_resume_and_workers_are_bit_identical(tmp_path):

@@ -19,6 +19,7 @@ A library that is missing is a ValueError naming what to install.
 """
 from __future__ import annotations
 
+import functools
 import importlib
 from dataclasses import dataclass
 from typing import Any
@@ -28,14 +29,14 @@ import numpy as np
 import scipy.fft
 
 __all__ = ["BACKENDS", "Backend", "HostConstants", "complex_from", "device_of", "forward_fft", "namespace",
-           "resolve", "to_host"]
+           "resolve", "run_backend", "to_host"]
 
 _NUMPY_IS_ARRAY_API = np.lib.NumpyVersion(np.__version__) >= "2.0.0"
 
 BACKENDS = ("numpy", "cupy", "torch", "array_api_strict", "auto")
 
 _INSTALL = {
-    "cupy": "CuPy (pip install 'sce[gpu]', or the cupy-cudaXXx wheel matching the CUDA driver)",
+    "cupy": "CuPy (pip install \".[gpu]\" in the checkout, or the cupy-cudaXXx wheel matching the CUDA driver)",
     "torch": "PyTorch (see pytorch.org for the wheel matching the CUDA driver)",
     "array_api_strict": "array-api-strict (pip install array-api-strict)",
 }
@@ -231,10 +232,27 @@ def _auto() -> Backend:
     return _numpy()
 
 
+_MAKERS = {"numpy": _numpy, "cupy": _cupy, "torch": _torch, "array_api_strict": _strict, "auto": _auto}
+
+
+@functools.lru_cache(maxsize=None)
+def _resolved(backend: str) -> Backend:
+    return _MAKERS[backend]()  # a ValueError is not cached: a library installed later is found
+
+
 def resolve(backend: str = "numpy") -> Backend:
-    """The `Backend` named by `backend`, one of BACKENDS (ValueError if unknown or not installed)."""
-    makers = {"numpy": _numpy, "cupy": _cupy, "torch": _torch, "array_api_strict": _strict,
-              "auto": _auto}
-    if backend not in makers:
+    """The `Backend` named by `backend`, one of BACKENDS (ValueError if unknown or not installed);
+    ``"auto"`` gives the concrete backend it chose (its `name` is never "auto")."""
+    if not isinstance(backend, str) or backend not in _MAKERS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    return makers[backend]()
+    return _resolved(backend)
+
+
+def run_backend(backend, workers: int = 1) -> str:
+    """The concrete backend name a run records (``"auto"`` resolved), after checking that it is
+    usable here (ValueError if unknown or not installed). A GPU is driven by one process, so a
+    device backend refuses workers > 1 (CUDA state does not survive the fork of a process pool)."""
+    b = resolve(backend)
+    if workers > 1 and str(b.device) != "cpu" and b.name != "array_api_strict":
+        raise ValueError(f"backend {b.name!r} runs on {b.device}: use workers = 1 (one process drives the device)")
+    return b.name
