@@ -241,7 +241,7 @@ def _drive_sample(run, key, cache_dir, executor, board):
     p = run.p
     R, total = p["chains"], p["burn_in"] + p["trajectories"]
     spec = dict(g=run.g, nmax=run.nmax, dealias=p["dealias"], linear=False, mass=p["mass"], seed=p["seed"],
-                realizations=R, eps=None, nleap=None, burn_in=p["burn_in"], tune=True)
+                realizations=R, eps=None, nleap=None, burn_in=p["burn_in"], tune=True, backend="numpy")
     ck = os.path.join(cache_dir, key + ".ckpt")
     t0 = time.perf_counter()
     states = run_tasks(spec, sampler.init_chain, sampler.run_chain, R, total, sampling.SEGMENT,
