@@ -455,11 +455,13 @@ def test_equilibrium_plan_rule():
     # Γ_1 is the SCE rate of the |n|² = 1 modes
     from sce.lattice import solve_lattice
     assert PL.gamma_1(0.5, 20) == pytest.approx(float(solve_lattice(0.5, 20).gamma(1, 0)), rel=1e-9)
-    # the plain-grid runs: the paper's grid only, euler on the aliased grid at the dynamics' dt
+    # the plain-grid runs: the paper's grid only, euler on the aliased grid at a fraction of the dynamics' dt
+    runs = PL.plan((0.05, 0.1), 20)
     plain = [r for r in runs if r.role == "plain grid"]
-    assert [r.g for r in plain] == [0.05]
+    assert [r.g for r in plain] == [0.1] == list(PL.PLAIN_GRID_G)
     assert plain[0].p["integrator"] == "euler" and plain[0].p["dealias"] == "aliased"
-    assert plain[0].p["dt"] == dyn[0.05].p["dt"]
+    dyn01 = next(r for r in runs if r.role == "dynamics" and r.g == 0.1)
+    assert plain[0].p["dt"] == dyn01.p["dt"] / PL.PLAIN_GRID_DT_DIVISOR
     assert not [r for r in PL.plan((0.05,), 8) if r.role == "plain grid"]
     # a smaller --equilibrium-from moves g = 0.05 to the equilibrium rule, with a stated cost
     r = next(r for r in PL.plan((0.05,), 20, equilibrium_g=0.01) if r.role == "dynamics")

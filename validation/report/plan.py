@@ -13,7 +13,7 @@ from ..engine.integrators import tau_max
 from ..engine.lattice import gamma_sce
 
 __all__ = ["QUICK_G", "QUICK_NMAX", "FULL_G", "FULL_NMAX", "FIT_WINDOW", "MS_PER_UNIT", "EQUILIBRIUM_G",
-           "EQUILIBRIUM_REALIZATIONS", "EQUILIBRIUM_DURATION", "EQUILIBRIUM_BURN_IN", "PLAIN_GRID_G", "plan",
+           "EQUILIBRIUM_REALIZATIONS", "EQUILIBRIUM_DURATION", "EQUILIBRIUM_BURN_IN", "PLAIN_GRID_G", "PLAIN_GRID_DT_DIVISOR", "plan",
            "gamma_1", "equilibrium_dynamics", "plain_grid_run", "equilibrium_cost", "projected_cost"]
 
 QUICK_G = (0.05, 0.5, 5.0)
@@ -41,7 +41,11 @@ EQUILIBRIUM_DURATION = 10.0
 EQUILIBRIUM_BURN_IN = 100
 #: the paper's numerical method (forward Euler on the plain 41 × 41 grid, n_max = 20) is run at
 #: these g and its statics compared with the exact equilibrium
-PLAIN_GRID_G = (0.01, 0.05, 0.1)
+PLAIN_GRID_G = (0.1,)
+#: its dt: validation.coarse_dt / PLAIN_GRID_DT_DIVISOR, the largest power-of-2 fraction of the
+#: exact-dealiasing runs' step at which it is stable at g = 0.1 (at g = 0.01 and 0.05 it blows up at
+#: every step down to coarse_dt/8; docs/numerics.md, "Gradient flow and equilibrium")
+PLAIN_GRID_DT_DIVISOR = 4
 
 
 def plan(gs, nmax, *, quick=False, seed=2024, statics="hmc", tiny=False, equilibrium_g=EQUILIBRIUM_G):
@@ -113,11 +117,11 @@ def plain_grid_run(g, nmax, seed):
     """The paper's method (sec:simulations): forward Euler–Maruyama with the products on the plain
     (2n_max+1)² grid (dealias "aliased"), 4 realizations, burn-in 2 τ_max, 4 time units measured;
     the report compares its statics with the exact equilibrium (HMC). dt: the paper takes the
-    largest power of 2 below its τ_min estimate and checks stability; at n_max = 20 and small g
-    that step blows up within 64 steps, so this run takes the stable dt of the exact-dealiasing
-    dynamics runs (validation.coarse_dt), which also makes the two comparable step for step."""
+    largest power of 2 below its τ_min estimate and checks stability; at n_max = 20 that step
+    blows up within 64 steps, and so does the exact-dealiasing runs' dt (validation.coarse_dt),
+    so this run takes coarse_dt / PLAIN_GRID_DT_DIVISOR."""
     return RR.langevin_run(g, nmax, time=4.0, burn_in=2.0 * tau_max(g), realizations=4, seed=seed,
-                           dt=coarse_dt(g, nmax),
+                           dt=coarse_dt(g, nmax) / PLAIN_GRID_DT_DIVISOR,
                            max_lag=1.0, fit_window=FIT_WINDOW, role="plain grid", integrator="euler",
                            dealias="aliased")
 

@@ -10,7 +10,8 @@ import time
 import numpy as np
 
 from .analysis import QI_MAX_GDT, correlation_g, favour
-from .plan import EQUILIBRIUM_BURN_IN, EQUILIBRIUM_DURATION, FIT_WINDOW, MS_PER_UNIT, equilibrium_cost
+from .plan import (EQUILIBRIUM_BURN_IN, EQUILIBRIUM_DURATION, FIT_WINDOW, MS_PER_UNIT, PLAIN_GRID_DT_DIVISOR,
+                   equilibrium_cost)
 
 #: the standard error of Γ_dyn/Γ_stat at |n|² = 1 at which the largest scale counts as resolved
 RESOLVED_ERR = 0.10
@@ -327,9 +328,10 @@ def _plain_grid_section(results):
     return ["## 9. The paper's numerical method against the exact equilibrium", "",
             "The paper integrates eq:langevin equ nondim by forward Euler on the 41 × 41 grid with the products taken "
             "on that grid (aliased), at dt = the largest power of 2 below its τ_min estimate, checked by the "
-            "stability of the run; at small g that step blows up within the first steps here "
-            "(`validation.simulate --integrator euler --dealias aliased` at its default dt), so these runs use the "
-            "stable dt of the exact-dealiasing runs (`validation.coarse_dt`). On that grid the nonlinear "
+            "stability of the run. Here that step blows up within 64 steps, and so does the step of the "
+            "exact-dealiasing runs (`validation.coarse_dt`): the run below takes "
+            f"coarse_dt/{PLAIN_GRID_DT_DIVISOR}, and at g = 0.01 and 0.05 the method blew up at every step down "
+            "to coarse_dt/8 (docs/numerics.md, \"Gradient flow and equilibrium\"). On that grid the nonlinear "
             "force is not the gradient of the energy (docs/numerics.md, \"Gradient flow and equilibrium\"), so its "
             "stationary state need not be exp(−2E). Here that method (`--integrator euler --dealias aliased`, "
             "4 realizations, burn-in 2τ_max, 4 time units) is compared with exact HMC of the model: "
