@@ -17,6 +17,7 @@ status 2 (a diverged integration: exit status 1).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from sce.cli_util import ArgumentParser, dumps
@@ -147,6 +148,9 @@ def run_sample(a) -> int:
     from .sampling import make_executor, sample  # noqa: PLC0415 -- only this command needs it
 
     out = a.out if a.out is None or a.out.endswith(".npz") else a.out + ".npz"
+    for opt, path in (("--out", out), ("--save-states", a.save_states)):  # before the run, not after it
+        if path and not os.path.isdir(os.path.dirname(os.path.abspath(path))):
+            raise ValueError(f"{opt} {path}: no such directory")
     executor, close = make_executor(1, a.scheduler) if a.scheduler else (None, lambda: None)
     try:
         res = sample(a.g, a.nmax, chains=a.chains, trajectories=a.trajectories, burn_in=a.burn_in,
@@ -203,6 +207,6 @@ def main(argv=None) -> int:
     a.command_argv = argv[1:]
     try:
         return a.run(a)
-    except ValueError as e:
+    except (ValueError, OSError) as e:  # OSError: a path the user gave cannot be written
         sys.stderr.write(f"{a.prog}: error: {e}\n")
         return 2

@@ -39,18 +39,26 @@ from dataclasses import dataclass
 import numpy as np
 
 import sce
+from sce.checks import MAX_G_NMAX4, check_scale
 from sce.cli_util import json_value
+from sce.kernel import solve_memory
+from sce.lattice import SOLVE_ARRAYS
+from sce.screened_lattice import SCREENED_ARRAYS
 
+from .api import _BYTES_MODEL, _BYTES_STEP, available_memory
 from .engine import sampler
 from .engine.lattice import CompactLattice
+from .engine.model import grid_size
 from .engine.measure import static_statistics
 from .engine.runner import make_executor, progress_bar, run_tasks
 from .initial import read_states
 
-__all__ = ["sample", "SampleResult", "StaticStatistics", "load_states", "SEGMENT"]
+__all__ = ["sample", "SampleResult", "StaticStatistics", "load_states", "memory_estimate", "SEGMENT"]
 
 #: trajectories per chain per segment (checkpoints, target-error checks)
 SEGMENT = 100
+#: the most leapfrog steps per trajectory a run accepts (given, or from a given ε)
+MAX_NLEAP = 10**6
 
 
 @dataclass(frozen=True)
@@ -148,6 +156,21 @@ def _check_int(name, x, lo):
     return int(x)
 
 
+def memory_estimate(nmax: int, chains: int, trajectories: int, burn_in: int, workers: int, mass: str,
+                    linear: bool) -> int:
+    """Bytes a sampler run needs, from its array sizes: every chain's state (field, variance sums,
+    the shell series of its measured trajectories, twice while a segment is joined) held by the
+    driver; in each busy process a chain's state three times (in, its working copy, out), the
+    model's fixed arrays and the leapfrog's scratch arrays on the M x M grid; the lattice solve of
+    the mass matrix (none for the linear model)."""
+    M = grid_size(nmax, "exact")
+    nm = (2 * nmax + 1) * (nmax + 1)
+    state = nm * (16 + 8) + 2 * 8 * nmax * (trajectories + burn_in)
+    procs = min(workers, chains)
+    solve = 0 if linear else solve_memory(nmax, SCREENED_ARRAYS if mass == "scsa" else SOLVE_ARRAYS)
+    return int(chains * state + procs * (3 * state + (_BYTES_STEP + _BYTES_MODEL) * M * M) + solve)
+
+
 def _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps, nleap, dealias, linear,
                 target_error, target_shell):
     if not isinstance(g, (int, float, np.floating, np.integer)) or isinstance(g, bool) \
@@ -157,6 +180,7 @@ def _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps
     for name, x, lo in (("chains", chains, 1), ("trajectories", trajectories, 1), ("burn_in", burn_in, 0),
                         ("seed", seed, 0), ("workers", workers, 1)):
         _check_int(name, x, lo)
+    check_scale(g, nmax)
     if dealias != "exact":
         _bad(f"the sampler needs dealias='exact' (the aliased force is not a gradient), got {dealias!r}")
     if mass not in sampler.MASSES:
@@ -164,9 +188,16 @@ def _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps
     if eps is not None and not (isinstance(eps, (int, float, np.floating)) and math.isfinite(eps) and eps > 0):
         _bad(f"eps must be a finite number > 0, got {eps!r}")
     if nleap is not None:
-        _check_int("nleap", nleap, 1)
+        if _check_int("nleap", nleap, 1) > MAX_NLEAP:
+            _bad(f"nleap must be at most {MAX_NLEAP} leapfrog steps per trajectory, got {nleap}")
+    elif eps is not None and sampler.TRAJECTORY_LENGTH / eps > MAX_NLEAP:
+        _bad(f"eps = {eps:g} means ceil((π/2)/eps) > {MAX_NLEAP} leapfrog steps per trajectory: "
+             "give a larger eps, or nleap")
     if linear and g == 0:
         _bad("the linear model needs g > 0 (g = 0 has no stationary state)")
+    if linear and 0.5 / MAX_G_NMAX4 > g:
+        _bad(f"the linear model's variance 1/(2 g |n|^4) at |n| = 1 must stay below {MAX_G_NMAX4:g} "
+             f"(float64), so g >= {0.5 / MAX_G_NMAX4:g}; got {g!r}")
     if eps is None and burn_in < 2:
         _bad("tuning eps needs burn_in >= 2 trajectories (or give eps)")
     if target_error is not None:
@@ -178,6 +209,13 @@ def _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps
     _check_int("target_shell", target_shell, 1)
     if target_shell > nmax:
         _bad(f"target_shell must be <= nmax = {nmax}, got {target_shell}")
+    need, have = memory_estimate(int(nmax), int(chains), int(trajectories), int(burn_in), int(workers), mass,
+                                 bool(linear)), available_memory()
+    if need > have:
+        gib = f"about {need / 2**30:.3g}" if need < 1e300 else "more than 1e290"  # an int beyond float64
+        _bad(f"the run needs {gib} GiB of memory (grid {grid_size(int(nmax), 'exact')}^2, {chains} chains of "
+             f"{trajectories} + {burn_in} trajectories) but {have / 2**30:.3g} GiB is available: lower nmax, "
+             "chains or trajectories")
 
 
 def _relative_error(states: list, lat: CompactLattice, k: int) -> float:
@@ -226,17 +264,18 @@ def sample(g, nmax, *, chains=4, trajectories=1000, burn_in=200, seed=0, executo
     """
     _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps, nleap, dealias, linear,
                 target_error, target_shell)
+    _check_int("segment", segment, 1)
     spec = dict(g=float(g), nmax=int(nmax), dealias=dealias, linear=bool(linear), mass=mass, seed=int(seed),
                 realizations=int(chains), eps=None if eps is None else float(eps),
                 nleap=None if nleap is None else int(nleap), burn_in=int(burn_in), tune=True)
     lat = CompactLattice(spec["nmax"])
+    R, burn, seg = spec["realizations"], spec["burn_in"], int(segment)
     own = executor is None
-    ex, close = make_executor(int(workers)) if own else (executor, lambda: None)
+    ex, close = make_executor(int(workers), tasks=R) if own else (executor, lambda: None)
     tmp = None
     if checkpoint is None and target_error is not None:  # the segments need somewhere to live
         tmp = tempfile.TemporaryDirectory(prefix="sample-")
         checkpoint = tmp.name
-    R, burn, seg = spec["realizations"], spec["burn_in"], int(segment)
     bar = progress_bar(R * (burn + trajectories), "sample", bool(progress))
     t0 = time.perf_counter()
 
@@ -258,7 +297,8 @@ def sample(g, nmax, *, chains=4, trajectories=1000, burn_in=200, seed=0, executo
             states = run_to(total)
             t_traj = sum(s["seconds"] for s in states) / (R * total)  # one chain's trajectory
             err = _relative_error(states, lat, target_shell)
-            need = min(trajectories, math.ceil((total - burn) * (err / target_error) ** 2)) \
+            # the ratio capped at √trajectories (where need is the cap anyway): its square stays a float
+            need = min(trajectories, math.ceil((total - burn) * min(err / target_error, math.sqrt(trajectories)) ** 2)) \
                 if math.isfinite(err) else trajectories
             if log:
                 wall = t_traj * R * max(0, need - (total - burn)) / min(int(workers), R)

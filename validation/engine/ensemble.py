@@ -217,8 +217,10 @@ def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
         segment = default_segment(spec)
     elif segment % NOISE_BLOCK:
         raise ValueError(f"segment must be a multiple of {NOISE_BLOCK}")
+    nchunks = -(-R // spec.batch)
     own = executor is None and workers > 1
-    ex = executor or (ProcessPoolExecutor(workers) if workers > 1 else InlineExecutor())
+    # no more processes than chunks: a fork-started pool starts all of its workers at once
+    ex = executor or (ProcessPoolExecutor(min(workers, nchunks)) if workers > 1 else InlineExecutor())
     bar = None if callable(progress) else progress_bar(total * R, "simulate", bool(progress))
     report = progress if callable(progress) else (lambda done: bar.update(done - bar.n))
     if checkpoint:
@@ -228,7 +230,7 @@ def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
     init = init_task if initial is None and not offset else functools.partial(init_task, initial=initial,
                                                                               offset=int(offset))
     try:
-        states = run_tasks(spec, init, run_segment, -(-R // spec.batch), total, segment,
+        states = run_tasks(spec, init, run_segment, nchunks, total, segment,
                            executor=ex, checkpoint=checkpoint,
                            on_progress=lambda sts: report(sum(s["step"] * s["count"] for s in sts)),
                            stop_after_segments=stop_after_segments)

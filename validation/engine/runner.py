@@ -262,9 +262,10 @@ def _run_tasks(spec, init, advance, ntasks, total, segment, executor, checkpoint
     return states
 
 
-def make_executor(workers: int, scheduler: str | None = None):
+def make_executor(workers: int, scheduler: str | None = None, tasks: int | None = None):
     """(executor, closer): a dask.distributed client's executor for `scheduler`, else a process
-    pool for workers > 1, else in-process."""
+    pool for workers > 1, else in-process. tasks: the most tasks that will run at once, if known
+    (no more processes are started: a fork-started pool starts all of its workers at once)."""
     if scheduler:
         try:
             from dask.distributed import Client  # noqa: PLC0415 -- optional extra [distributed]
@@ -272,6 +273,8 @@ def make_executor(workers: int, scheduler: str | None = None):
             raise ValueError("--scheduler needs dask.distributed: pip install 'sce[distributed]'") from None
         client = Client(scheduler)
         return client.get_executor(), client.close
+    if tasks is not None:
+        workers = min(workers, max(int(tasks), 1))
     if workers > 1:
         ex = ProcessPoolExecutor(workers)
         return ex, lambda: ex.shutdown(cancel_futures=True)

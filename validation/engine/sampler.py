@@ -172,9 +172,10 @@ def run_chain(spec: dict, state: dict, ntraj: int) -> dict:
         p[..., 0, 0] = 0.0
         eps = eps0 * (0.8 + 0.4 * rng.random())
         K0 = kinetic(lat, mass, p)
-        qn, pn, fn = leapfrog(model, lat, mass, q, p, f, eps, L)
-        U1, K1 = hamiltonian_parts(model, lat, mass, qn, pn)
-        dH = float((U1 + K1 - U0 - K0)[0])
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverged trajectory: dH not finite, rejected
+            qn, pn, fn = leapfrog(model, lat, mass, q, p, f, eps, L)
+            U1, K1 = hamiltonian_parts(model, lat, mass, qn, pn)
+            dH = float((U1 + K1 - U0 - K0)[0])
         accept_prob = math.exp(min(0.0, -dH)) if math.isfinite(dH) else 0.0
         if math.isfinite(dH) and rng.random() < accept_prob:
             q, f, U0 = qn, fn, U1

@@ -61,7 +61,7 @@ def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, se
     runs = plan(gs, nmax, quick=quick, seed=seed, statics=statics, tiny=tiny)
     closer = lambda: None  # noqa: E731
     if executor is None:
-        executor, closer = make_executor(workers, scheduler)
+        executor, closer = make_executor(workers, scheduler, tasks=sum(r.p["realizations"] for r in runs))
     try:
         parallel = not isinstance(executor, InlineExecutor)  # threads only help with real workers
         got = RR.execute(runs, cache, executor, parallel=parallel, progress=progress)

@@ -304,7 +304,7 @@ def _accuracy_section(results, names):
     rows = []
     for gr in results:
         gs = gr.statics.gamma
-        for kk in sorted({1, 2, 3, max(1, gr.nmax // 2), gr.nmax}):
+        for kk in sorted({k for k in (1, 2, 3, max(1, gr.nmax // 2), gr.nmax) if k <= gr.nmax}):  # n_max = 2: no shell 3
             i = kk - 1
             r = [f"{gr.g:g}", kk, pm(gs.value[i], gs.err[i], 2)]
             for nm in names:
