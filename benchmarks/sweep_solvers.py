@@ -3,8 +3,8 @@
 SCE: every continuous solve (``sce.solve_continuous``, eq:cont integ eq) and, for n_max <= 256,
 every lattice solve on both lattices (``sce.solve_lattice``, eq:disc integ eq).  SCSA (``--screened``):
 the screened lattice solver (``sce.screened.solve_screened_lattice``) on both lattices over the same
-γ for n_max up to ``--screened-lattice-max`` (beyond it, one solve per lattice at γ = 1, n_max
-doubling until the memory check of the solver refuses), and the continuum SCSA
+γ for n_max up to ``--screened-lattice-max``, at γ = 1 for the larger n_max of ``--screened-large``,
+and at the first power of 2 n_max whose memory estimate the solver refuses; the continuum SCSA
 (``sce.screened.solve_screened_continuous``) at a few (γ, n_max), n_max = ∞ included (there g > 0).
 Every solve must converge to its stated tolerance or raise ``sce.ConvergenceError`` carrying its
 residual; a solve the memory check refuses before it starts is listed as "refused".  For n_max = ∞
@@ -25,7 +25,10 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from sce import ConvergenceError, solve_continuous, solve_lattice  # noqa: E402
 from sce.continuous import GAMMA_C  # noqa: E402
+from sce.checks import machine_memory  # noqa: E402
+from sce.kernel import solve_memory  # noqa: E402
 from sce.screened import solve_screened_continuous, solve_screened_lattice  # noqa: E402
+from sce.screened_lattice import SCREENED_ARRAYS  # noqa: E402
 
 GAMMAS = (0.0, 1e-6, 1e-3, 0.1, 0.5, GAMMA_C, 2.0, 10.0, 1e3, 1e6, 1e9, 1e12)
 NMAXES = (1, 2, 3, 8, 20, 64, 256, 10**3, 10**5, 10**6, 10**9, math.inf)
@@ -77,28 +80,35 @@ def sweep(lattice_max=256, gammas=GAMMAS, nmaxes=NMAXES):
     return rows
 
 
-def sweep_screened(lattice_max=256, gammas=GAMMAS, nmaxes=NMAXES, continuous=SCREENED_CONTINUOUS,
+def memory_limit_nmax(arrays=SCREENED_ARRAYS):
+    """The smallest power of 2 n_max whose screened lattice solve the memory check refuses."""
+    nmax = 1
+    while solve_memory(nmax, arrays) <= machine_memory():
+        nmax *= 2
+    return nmax
+
+
+def sweep_screened(lattice_max=64, large=(128, 256), gammas=GAMMAS, nmaxes=NMAXES, continuous=SCREENED_CONTINUOUS,
                    progress=None):
     """Rows of the SCSA sweep: both screened lattices over `gammas` × the `nmaxes` <= lattice_max,
-    then at γ = 1 for n_max = 2·lattice_max, 4·lattice_max, ... up to the first one the memory check
-    refuses; then the continuum SCSA at the (γ, n_max) of `continuous`. progress(row) is called
-    after each solve."""
+    at γ = 1 for each n_max of `large`, and at the first power of 2 n_max the memory check refuses
+    (`memory_limit_nmax`; refused before anything is allocated); then the continuum SCSA at the (γ,
+    n_max) of `continuous`. progress(row) is called after each solve."""
     rows = []
 
     def add(kind, gam, nmax):
         rows.append(_row(kind, gam, nmax))
         if progress:
             progress(rows[-1])
-        return rows[-1]
 
     for nmax in (n for n in nmaxes if math.isfinite(n) and n <= lattice_max):
         for gam in gammas:
             for kind in ("scsa-box", "scsa-disk"):
                 add(kind, gam, nmax)
-    nmax = 2 * lattice_max
-    while add("scsa-box", 1.0, nmax)["status"] != "refused":
-        add("scsa-disk", 1.0, nmax)
-        nmax *= 2
+    for nmax in large:
+        for kind in ("scsa-box", "scsa-disk"):
+            add(kind, 1.0, nmax)
+    add("scsa-box", 1.0, memory_limit_nmax())
     for gam, nmax in continuous:
         add("scsa-continuous", gam, nmax)
     return rows
@@ -127,6 +137,8 @@ def main(argv=None):
     p.add_argument("--no-sce", action="store_true", help="skip the SCE sweep")
     p.add_argument("--screened-lattice-max", type=int, default=64,
                    help="largest n_max of the full γ sweep of the screened lattices (default 64)")
+    p.add_argument("--screened-large", type=int, nargs="*", default=[128, 256],
+                   help="larger n_max of the screened lattices, solved at γ = 1 only (default 128 256)")
     args = p.parse_args(argv)
     print(f"{'solver':>15} {'gamma':>10} {'n_max':>10} {'g':>10} {'status':>16} {'residual':>10} {'tol':>7} "
           f"{'iters':>5} {'seconds':>8}")
@@ -137,7 +149,7 @@ def main(argv=None):
             _print_row(r)
         summaries.append(("SCE", rows))
     if args.screened:
-        summaries.append(("SCSA", sweep_screened(args.screened_lattice_max, progress=_print_row)))
+        summaries.append(("SCSA", sweep_screened(args.screened_lattice_max, args.screened_large, progress=_print_row)))
     for label, rows in summaries:
         _print_summary(label, rows)
     return 0

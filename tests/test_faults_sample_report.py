@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pytest
 
-from test_validation_faults import ROOT, _env, _steps_done
+from test_validation_faults import ROOT, _env, _steps_done, kill_at_checkpoints
 from validation.cli import main
 from validation.engine.runner import InlineExecutor
 from validation.report import build_report, cache as RR, plan
@@ -59,18 +59,7 @@ def test_sample_sigkill_at_random_moments_then_rerun(tmp_path):
     assert main(SAMPLE + ["--out", ref]) == 0
     cmd = [sys.executable, "-m", "validation"] + SAMPLE + ["--checkpoint", ck, "--out", out]
     rng = np.random.default_rng(20261217)
-    targets = [None] + sorted(rng.choice([100, 200, 300], 2, replace=False))
-    for target in targets:
-        proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        if target is None:
-            time.sleep(rng.uniform(0.1, 0.6))
-        else:
-            while min(_steps_done(ck) or [0]) < target:
-                assert proc.poll() is None, "the run ended before it was killed"
-                time.sleep(0.002)
-            time.sleep(rng.uniform(0.0, 0.02))
-        assert _kill(proc)
-        _steps_done(ck)  # every checkpoint passes its check
+    kill_at_checkpoints(cmd, ck, [None] + sorted(rng.choice([100, 200, 300], 2, replace=False)), rng, delay=0.02)
     assert not os.path.exists(out) and 0 < min(_steps_done(ck)) < 420
     subprocess.run(cmd, env=_env(), check=True, capture_output=True, timeout=300)
     _assert_same(_npz(ref), _npz(out))

@@ -13,7 +13,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from sce.cli_util import dumps
 from test_validation_properties import HOSTILE, NASTY, ROOT, _one_in, _run_main, _strict_json
@@ -102,8 +102,20 @@ def _check_sample_outcome(rc, out, err, argv):
             assert _finite(float(line.split()[1]), True), line  # gamma_static
 
 
+_TINY_SAMPLE = ["sample", "--no-progress", "--g", "0.5", "--nmax", "2", "--trajectories", "5", "--burn-in", "2"]
+
+
 @settings(max_examples=EXAMPLES // 3, **FUZZ)
 @given(sample_argv())
+@example(_TINY_SAMPLE + ["--eps", "1e300", "--json"])  # every trajectory diverges (was: an overflow warning)
+@example(_TINY_SAMPLE + ["--chains", "2", "--target-error", "1e-300"])  # (was: OverflowError)
+@example(_TINY_SAMPLE + ["--eps", "5e-324"])  # ceil((π/2)/eps) leapfrog steps (was: a run without end)
+@example(_TINY_SAMPLE + ["--nleap", "1000000000000"])  # (was: a run without end)
+@example(_TINY_SAMPLE + ["--g", "5e-324", "--linear"])  # variance 1/(2g) beyond float64 (was: a warning)
+@example(_TINY_SAMPLE + ["--nmax", "1000000000"])  # memory (was: MemoryError, or the machine's OOM killer)
+@example(_TINY_SAMPLE + ["--g", "1e300"])  # g n_max^4 beyond float64 (was: refused after the run began)
+@example(_TINY_SAMPLE + ["--out", "/nonexistent/x.npz"])  # (was: FileNotFoundError after the run)
+@example(_TINY_SAMPLE + ["--checkpoint", "/dev/null/x"])  # (was: NotADirectoryError)
 def test_sample_cli_fuzzed(argv):
     """Every combination: a valid result or one line and exit 2."""
     _check_sample_outcome(*_run_main(argv), argv)
@@ -136,8 +148,17 @@ def sample_kwargs(draw):
     return {a: draw(st.sampled_from(bad if a in hostile else valid)) for a, (valid, bad) in SAMPLE_API.items()}
 
 
+_TINY_API = dict(g=0.5, nmax=2, chains=2, trajectories=5, burn_in=2, seed=0, workers=1, target_error=None,
+                 target_shell=1, mass="scsa", eps=None, nleap=None, dealias="exact", linear=False, segment=100)
+
+
 @settings(max_examples=EXAMPLES // 5, **FUZZ)
 @given(sample_kwargs())
+@example(dict(_TINY_API, eps=1e300))
+@example(dict(_TINY_API, target_error=1e-300))
+@example(dict(_TINY_API, eps=5e-324))
+@example(dict(_TINY_API, segment=0))  # (was: a run without end)
+@example(dict(_TINY_API, workers=10**9))  # no more processes than chains (was: a fork of 10^9 processes)
 def test_sample_api_fuzzed(kw):
     """validation.sample: a result whose summary is strict JSON with finite Γ_stat (the linear
     model's within a loose bound of g|n|⁴), or ValueError; never another exception or a warning."""
@@ -230,6 +251,7 @@ def test_report_cli_fuzzed(tmp_path_factory, argv):
 @pytest.mark.slow
 @settings(max_examples=max(EXAMPLES // 30, 3), **FUZZ)
 @given(report_argv(dry_run=False))
+@example(["report", "--no-progress", "--tiny", "--g", "0.5", "--nmax", "2", "--out", "OUT"])  # (was: IndexError)
 def test_report_cli_runs_fuzzed(tmp_path_factory, argv):
     """Tiny reports (n_max <= 3) as well: the tables with finite Γ_stat, or one line and exit 2.
     All examples share one output directory (its cache), so a repeated run only redraws."""

@@ -54,14 +54,11 @@ def _steps_done(ck):
     return [json.loads(str(runner.load_arrays(os.path.join(ck, f))["meta"]))["step"] for f in _checkpoints(ck)]
 
 
-def test_sigkill_at_random_moments_then_resume(tmp_path, reference):
-    """Killed with SIGKILL 4 times at seeded random moments (once during start-up, then a random
-    delay after random steps were checkpointed: during steps or writes), every checkpoint left
-    passes its check, and the rerun ends with the uninterrupted numbers."""
-    ck, out = str(tmp_path / "ck"), str(tmp_path / "out.npz")
-    cmd = [sys.executable, "-c", RUN, json.dumps(ARGS), ck, out]
-    rng = np.random.default_rng(20261216)
-    targets = [None] + sorted(rng.choice(np.arange(1, ARGS["steps"] // 64 - 4), 3, replace=False) * 64)
+def kill_at_checkpoints(cmd, ck, targets, rng, delay=0.05):
+    """Start cmd once per target and kill it with SIGKILL: target None, a seeded random moment of its
+    start-up; else a seeded random delay (< `delay` s) after every task in the checkpoint directory ck
+    has checkpointed at least `target` steps (so during steps or writes). After each kill every
+    checkpoint left must pass its check."""
     for target in targets:
         proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         if target is None:
@@ -69,11 +66,22 @@ def test_sigkill_at_random_moments_then_resume(tmp_path, reference):
         else:
             while min(_steps_done(ck) or [0]) < target:
                 assert proc.poll() is None, "the run ended before it was killed"
-                time.sleep(0.005)
-            time.sleep(rng.uniform(0.0, 0.05))
+                time.sleep(0.002)
+            time.sleep(rng.uniform(0.0, delay))
+        assert proc.poll() is None, "the run ended before it was killed"
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         _steps_done(ck)
+
+
+def test_sigkill_at_random_moments_then_resume(tmp_path, reference):
+    """Killed with SIGKILL 4 times at seeded random moments (once during start-up, then a random
+    delay after random steps were checkpointed: during steps or writes), every checkpoint left
+    passes its check, and the rerun ends with the uninterrupted numbers."""
+    ck, out = str(tmp_path / "ck"), str(tmp_path / "out.npz")
+    cmd = [sys.executable, "-c", RUN, json.dumps(ARGS), ck, out]
+    rng = np.random.default_rng(20261216)
+    kill_at_checkpoints(cmd, ck, [None] + sorted(rng.choice(np.arange(1, ARGS["steps"] // 64 - 4), 3, replace=False) * 64), rng)
     assert not os.path.exists(out) and 0 < min(_steps_done(ck)) < ARGS["steps"]
     subprocess.run(cmd, env=_env(), check=True, capture_output=True, timeout=120)
     with np.load(out) as z:
