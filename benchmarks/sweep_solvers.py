@@ -32,9 +32,8 @@ from sce.screened_lattice import SCREENED_ARRAYS  # noqa: E402
 
 GAMMAS = (0.0, 1e-6, 1e-3, 0.1, 0.5, GAMMA_C, 2.0, 10.0, 1e3, 1e6, 1e9, 1e12)
 NMAXES = (1, 2, 3, 8, 20, 64, 256, 10**3, 10**5, 10**6, 10**9, math.inf)
-#: the continuum SCSA's points (γ, n_max): a solve takes tens of seconds, so a few only
-SCREENED_CONTINUOUS = ((0.0, 4), (1.0, 4), (1e12, 4), (0.1, 20), (10.0, 20), (1e-3, math.inf), (1.0, math.inf),
-                       (1e3, math.inf))
+#: the continuum SCSA's points (γ, n_max): a solve takes tens of seconds to minutes, so a few only
+SCREENED_CONTINUOUS = ((0.0, 4), (1.0, 4), (1e12, 4), (0.1, 20), (1e-3, math.inf), (1.0, math.inf))
 #: the stated tolerances (max relative residual) of the solvers' defaults
 TOL = {"continuous": 1e-11, "box": 1e-12, "disk": 1e-12, "scsa-box": 1e-12, "scsa-disk": 1e-12,
        "scsa-continuous": 1e-10}

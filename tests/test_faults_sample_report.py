@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from test_validation_faults import ROOT, _env, _steps_done, kill_at_checkpoints
+from validation import sample
 from validation.cli import main
 from validation.engine.runner import InlineExecutor
 from validation.report import build_report, cache as RR, plan
@@ -187,3 +188,35 @@ def test_dask_worker_killed_during_the_report(tmp_path, tiny_reference, monkeypa
         assert done.is_set() and victim not in client.run(os.getpid).values()
     assert _tables(out) == _tables(tiny_reference)
     _assert_same_runs(_cached_runs(os.path.join(tiny_reference, "cache")), _cached_runs(cache))
+
+
+# --------------------------------------------------------------------------------------
+# memory
+
+
+def test_sample_memory_estimate_bounds_the_measured_peak():
+    """tracemalloc's peak of a small sampler run (chains and mass solve in one process) <= the
+    estimate, which is not wildly above it."""
+    import tracemalloc
+
+    from validation.sampling import memory_estimate
+    kw = dict(chains=2, trajectories=10, burn_in=2)
+    for mass in ("scsa", "sce"):
+        sample(0.5, 2, mass=mass, chains=2, trajectories=5, burn_in=2)  # one-time allocations (imports, caches)
+        est = memory_estimate(16, kw["chains"], kw["trajectories"], kw["burn_in"], 1, mass, False)
+        tracemalloc.start()
+        sample(0.5, 16, mass=mass, **kw)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert peak <= est < 20 * peak, (mass, peak, est)
+
+
+@pytest.mark.parametrize("argv", [["--nmax", "1000000"], ["--nmax", "1000000000"],
+                                  ["--nmax", "8", "--chains", "100000000000"],
+                                  ["--nmax", "8", "--trajectories", "100000000000000"]])
+def test_sample_larger_than_memory_exits_2(argv, capsys):
+    t = time.perf_counter()
+    assert main(["sample", "--g", "0.5", "--no-progress"] + argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "GiB of memory" in err, err
+    assert time.perf_counter() - t < 5  # refused before anything is computed

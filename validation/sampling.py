@@ -161,14 +161,17 @@ def memory_estimate(nmax: int, chains: int, trajectories: int, burn_in: int, wor
     """Bytes a sampler run needs, from its array sizes: every chain's state (field, variance sums,
     the shell series of its measured trajectories, twice while a segment is joined) held by the
     driver; in each busy process a chain's state three times (in, its working copy, out), the
-    model's fixed arrays and the leapfrog's scratch arrays on the M x M grid; the lattice solve of
-    the mass matrix (none for the linear model)."""
+    model's fixed arrays and the leapfrog's scratch arrays on the M x M grid and the shell and class
+    averaging matrices (also in the driver); the lattice solve of the mass matrix (none for the
+    linear model)."""
     M = grid_size(nmax, "exact")
     nm = (2 * nmax + 1) * (nmax + 1)
     state = nm * (16 + 8) + 2 * 8 * nmax * (trajectories + burn_in)
     procs = min(workers, chains)
+    averaging = 8 * nm * (2 * nmax**2 + 1 + nmax)  # classes: at most 2 nmax^2 + 1 values of |n|^2
     solve = 0 if linear else solve_memory(nmax, SCREENED_ARRAYS if mass == "scsa" else SOLVE_ARRAYS)
-    return int(chains * state + procs * (3 * state + (_BYTES_STEP + _BYTES_MODEL) * M * M) + solve)
+    return int(chains * state + procs * (3 * state + (_BYTES_STEP + _BYTES_MODEL) * M * M + averaging)
+               + averaging + solve)
 
 
 def _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps, nleap, dealias, linear,
