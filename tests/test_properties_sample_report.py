@@ -223,8 +223,8 @@ def _check_report_outcome(rc, out, err, argv, outdir):
             assert kind in ("langevin", "hmc"), line
             for f in fields:
                 v = f.split("=", 1)[1]
-                if v[0].isdigit():
-                    assert _finite(float(v), True), line
+                if v[0].isdigit():  # a count or a step; only the burn-in may be 0 (equilibrium starts)
+                    assert _finite(float(v), not f.startswith("burn=")), line
         words = lines[-1].split()
         assert _finite(float(words[1])) and _finite(float(words[words.index("min") - 1])), lines[-1]
         return
