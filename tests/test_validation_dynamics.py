@@ -188,3 +188,41 @@ def test_cli_target_error(tmp_path):
     assert json.loads(p.stdout)["realizations"] >= 8 and not (tmp_path / "r.ckpt").exists()
     q = subprocess.run(cmd + ["--target-class", "3"], capture_output=True, text=True, timeout=120)
     assert q.returncode == 2 and q.stderr.count("\n") == 1 and "target_class" in q.stderr, q.stderr
+
+
+def test_target_error_from_equilibrium_states(hmc, monkeypatch, tmp_path):
+    """--initial with --target-error: the pilot starts from the given states, each later batch from
+    new equilibrium states of validation.sample seeded from (the states' seed, batch); the result
+    equals one run of all realizations from all those states, and a rerun resumes to it."""
+    import validation.api as A
+    from validation import sample
+
+    d, _ = hmc
+    d = dict(d, states=d["states"][:4])
+    calls = []
+    real = A._batch_states
+
+    def spy(initial, g, nmax, count, batch, run):
+        out = real(initial, g, nmax, count, batch, run)
+        calls.append((count, batch, out.states))
+        return out
+
+    monkeypatch.setattr(A, "_batch_states", spy)
+    args = dict(time=0.5, seed=3, target_error=0.15)
+    res = simulate(G, NMAX, initial=d, **args)
+    assert calls and res.realizations == 4 + sum(c for c, _, _ in calls) and res.burn_in_steps == 0
+    for count, b, states in calls:  # each batch's states are the sampler's, independently recomputed
+        seed = int(np.random.SeedSequence((7, b)).generate_state(1, np.uint64)[0] >> np.uint64(1))
+        ref = sample(G, NMAX, chains=count, trajectories=1, burn_in=A.EQUILIBRIUM_BURN_IN, seed=seed)
+        assert np.array_equal(states, ref.states)
+    every = np.concatenate([d["states"]] + [s for _, _, s in calls])
+    one = simulate(G, NMAX, time=0.5, seed=3, initial=dict(d, states=every))
+    assert np.allclose(one.n2class.variance, res.n2class.variance, rtol=1e-13, atol=0)
+    assert np.allclose(one.n2class.gamma_dynamic, res.n2class.gamma_dynamic, rtol=1e-12, equal_nan=True)
+    c = res.n2class
+    assert c.gamma_dynamic_err[0] / c.gamma_dynamic[0] <= 0.15 and c.gamma_static_err[0] / c.gamma_static[0] <= 0.15
+    # interrupted after the pilot's first segment, then resumed: the same numbers
+    ck = str(tmp_path / "ck")
+    assert simulate(G, NMAX, initial=d, checkpoint=ck, stop_after_segments=1, **args) is None
+    again = simulate(G, NMAX, initial=d, checkpoint=ck, **args)
+    assert np.array_equal(again.n2class.variance, res.n2class.variance)

@@ -74,7 +74,7 @@ from .engine.lattice import CompactLattice, gamma_sce
 from .engine.measure import Statistics, levels_for, summarize
 from .engine.model import DEALIAS, grid_size
 from .engine.runner import spec_hash
-from .initial import initial_states
+from .initial import InitialStates, initial_states
 from .io import save
 from .richardson import richardson as extrapolate
 
@@ -458,10 +458,31 @@ def _save_batch(checkpoint, b, spec, offset, data):
     os.replace(tmp, path)
 
 
+#: HMC burn-in trajectories of each chain that draws the initial state of a new realization of a
+#: target-error run started from equilibrium (the shell variances' autocorrelation time is 1–3
+#: trajectories: validation.sample)
+EQUILIBRIUM_BURN_IN = 100
+
+
+def _batch_states(initial: InitialStates, g, nmax, count: int, batch: int, run) -> InitialStates:
+    """The initial states of batch number `batch` >= 1 of a target-error run started from
+    `initial`: the final states of `count` new HMC chains (validation.sample, SCSA masses,
+    EQUILIBRIUM_BURN_IN tuned trajectories) seeded from SeedSequence((the states' seed, batch)),
+    with the states' seed kept (it enters the realizations' noise seeds)."""
+    from .sampling import sample  # sampling builds on this module
+
+    seed = int(np.random.SeedSequence((initial.seed, batch)).generate_state(1, np.uint64)[0] >> np.uint64(1))
+    new = sample(g, nmax, chains=count, trajectories=1, burn_in=EQUILIBRIUM_BURN_IN, seed=seed,
+                 executor=run["executor"], workers=run["workers"])
+    return InitialStates(new.states, initial.seed)
+
+
 def _to_target(g, nmax, kw, fit_window, run, *, checkpoint, stop_after_segments, target_error,
                target_class, max_realizations, log) -> SimulationResult | None:
     """Batches of new realizations until the relative s.e. of Γ_dyn and Γ_stat of the class
-    |n|^2 = target_class is <= target_error (the `simulate` docstring)."""
+    |n|^2 = target_class is <= target_error (the `simulate` docstring). With run["initial"] the
+    pilot starts from those states and every later batch from new equilibrium states
+    (`_batch_states`)."""
     E = float(target_error)
     if not (math.isfinite(E) and E > 0):
         raise ValueError(f"target_error must be a number > 0, got {target_error!r}")
@@ -474,11 +495,14 @@ def _to_target(g, nmax, kw, fit_window, run, *, checkpoint, stop_after_segments,
                          f"{classes[-1]}), got {target_class!r}")
     k = int(np.searchsorted(classes, int(target_class)))
     parts, done, count, est = [], 0, pilot.realizations, None
+    given = run["initial"]
     while True:
         spec = build_spec(g, nmax, **dict(kw, realizations=count, batch=pilot.batch))
         b = len(parts)
         data = _load_batch(checkpoint, b, spec, done)
         if data is None:
+            if given is not None and b > 0:
+                run["initial"] = _batch_states(given, g, nmax, count, b, run)
             data = _run_data(spec, checkpoint=checkpoint and os.path.join(checkpoint, f"batch{b:03d}"),
                              stop_after_segments=stop_after_segments, offset=done, **run)
             if data is None:
@@ -548,7 +572,9 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed
     line, e.g. for stderr) receives the estimate: realizations needed = R_pilot (rel. s.e. / E)^2,
     their wall time and CPU-hours at the pilot's cost per realization (also in
     extra['target']['estimate']). With a checkpoint directory every batch is checkpointed and a
-    rerun resumes. Not with richardson or initial.
+    rerun resumes. With `initial`, the pilot is one realization per given state and every later
+    batch starts from new exact equilibrium states (one HMC chain each, EQUILIBRIUM_BURN_IN
+    trajectories, seeded from the states' seed and the batch number). Not with richardson.
 
     richardson=True: run at dt and dt/2 (same seed, same burn-in and measured time) and return
     the dt/2 result with its static Γ's and variances replaced by the Richardson extrapolation
@@ -588,9 +614,8 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed
         kw.update(realizations=8)
     run = dict(executor=executor, workers=workers, progress=progress, segment=segment, initial=initial)
     if target_error is not None:
-        if richardson or initial is not None:
-            raise ValueError("target_error runs new realizations: not with richardson or initial states")
-        del run["initial"]
+        if richardson:
+            raise ValueError("target_error runs new realizations: not with richardson")
         return _to_target(g, nmax, kw, fit_window, run, checkpoint=checkpoint,
                           stop_after_segments=stop_after_segments, target_error=target_error,
                           target_class=target_class, max_realizations=int(max_realizations), log=log)

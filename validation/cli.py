@@ -63,7 +63,9 @@ def add_simulate_arguments(p: argparse.ArgumentParser):
                         "(python -m validation sample --save-states FILE), one state per realization")
     p.add_argument("--target-error", type=float, default=None, metavar="E",
                    help="run batches of new realizations (--realizations is the pilot) until the relative standard error "
-                        "of Γ_dyn and Γ_stat of the class --target-class is <= E; the pilot's cost estimate goes to stderr")
+                        "of Γ_dyn and Γ_stat of the class --target-class is <= E; the pilot's cost estimate goes to stderr. "
+                        "With --initial the pilot is one realization per state of FILE and every later batch starts "
+                        "from new exact equilibrium states (HMC chains seeded from FILE's seed)")
     p.add_argument("--target-class", type=int, default=1, metavar="K2",
                    help="the |n|^2 class of --target-error (default 1)")
     p.add_argument("--out", default=None, help="write FILE.npz, or FILE.h5 with h5py (parameters, seed, version, statistics, C(t)); "

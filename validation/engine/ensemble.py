@@ -99,10 +99,10 @@ def spec_initial_variance(spec, lat):
     return v
 
 
-def init_chunk(spec, first: int, count: int, initial=None) -> dict:
+def init_chunk(spec, first: int, count: int, initial=None, state_first: int | None = None) -> dict:
     """Initial state of realizations first..first+count-1: a Gaussian field (variance
     `spec_initial_variance`) or, with `initial` (`validation.initial.InitialStates`), its states
-    (states[first:first+count])."""
+    states[state_first:state_first+count] (state_first defaults to first)."""
     lat, model, stepper, v0 = _setup(spec)
     # realization r's seed is SeedSequence(entropy).spawn(R)[r], whatever R is; with initial states
     # the noise is independent of the sampler's streams, which used SeedSequence(initial.seed)
@@ -114,7 +114,8 @@ def init_chunk(spec, first: int, count: int, initial=None) -> dict:
         if initial is None:
             xi.append(gaussian_field(np.random.default_rng(init_seq), lat, v0))
         rng_states.append(generator_state(noise_stream(noise_seq, getattr(spec, "backend", "numpy"))))
-    xi = np.stack(xi) if initial is None else initial.states[first:first + count].copy()
+    s0 = first if state_first is None else state_first
+    xi = np.stack(xi) if initial is None else initial.states[s0:s0 + count].copy()
     mt = MultiTau(spec.levels, spec.p, (count, xi.shape[1] * xi.shape[2]))
     return dict(first=first, count=count, step=0, xi=xi, rng_states=rng_states, corr=mt.state(),
                 step_seconds=0.0)
@@ -185,9 +186,10 @@ def finalize_chunk(spec, state: dict) -> dict:
 
 
 def init_task(spec, i: int, initial=None, offset: int = 0) -> dict:
-    """Initial state of chunk i (realizations offset + i batch .. offset + i batch + batch - 1)."""
+    """Initial state of chunk i (realizations offset + i batch .. offset + i batch + batch - 1;
+    with `initial`, the run's own states from i batch on, whatever the offset)."""
     first = i * spec.batch
-    return init_chunk(spec, offset + first, min(spec.batch, spec.realizations - first), initial)
+    return init_chunk(spec, offset + first, min(spec.batch, spec.realizations - first), initial, first)
 
 
 def _check_initial_marker(checkpoint: str, initial):
@@ -221,7 +223,8 @@ def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
 
     initial: `validation.initial.InitialStates` (one state per realization) or None (Gaussian).
     offset: run realizations offset .. offset + spec.realizations - 1 (more independent
-    realizations of the same run; with initial states offset must be 0).
+    realizations of the same run; with initial states, realization offset + j starts from
+    states[j]).
 
     progress: True for a bar on stderr, or a callable receiving the realization-steps done.
     stop_after_segments (testing aid): see `run_tasks`; returns None.
@@ -239,8 +242,6 @@ def run_ensemble(spec, executor: Executor | None = None, workers: int = 1,
     report = progress if callable(progress) else (lambda done: bar.update(done - bar.n))
     if checkpoint:
         _check_initial_marker(checkpoint, initial)
-    if initial is not None and offset:
-        raise ValueError("initial states hold realizations 0 .. R-1 only (offset must be 0)")
     init = init_task if initial is None and not offset else functools.partial(init_task, initial=initial,
                                                                               offset=int(offset))
     try:
