@@ -546,9 +546,16 @@ def test_tiny_report_largest_scale_section(tiny_report):
         m = PM.fullmatch(x[5])
         q = float(by_g[float(x[0])]["ratio_dyn_stat"])
         assert m and abs(float(m.group(1)) - q) <= 0.5001 * 10.0**-len(m.group(1).split(".")[1])
-    # a g whose error exceeds the bar is called unresolved, with the cost of the rule in core-hours
+    # a g whose error exceeds the bar is called unresolved, with the realizations it needs: R (s.e./0.10)²
+    # where it ran the equilibrium rule (its cost: that many realizations at the rule's cost per realization)
     PL = importlib.import_module("validation.report.plan")
     for x, g in ((x, float(x[0])) for x in tab):
-        if float(by_g[g]["ratio_dyn_stat_err"]) > 0.10:
+        r = by_g[g]
+        se = float(r["ratio_dyn_stat_err"])
+        if se > 0.10:
             assert f"g = {g:g}: not resolved" in md
-            assert f"{PL.equilibrium_cost(g, 4) / 3600:.2g} core-hours" in md
+            if int(r["equilibrium_start"]):
+                n = int(r["realizations"]) * (se / 0.10) ** 2
+                cost = PL.equilibrium_cost(g, 4) * n / PL.EQUILIBRIUM_REALIZATIONS / 3600
+                assert f"g = {g:g} (s.e. {se:.2g}) needs about {math.ceil(n)} equilibrium realizations, " \
+                       f"{cost:.2g} core-hours" in md

@@ -41,7 +41,7 @@ from ..engine.runner import InlineExecutor, make_executor
 from . import cache as RR
 from .analysis import QI_MAX_GDT, GResult, analyse
 from .figures import draw_all, n_cont
-from .plan import EQUILIBRIUM_G, FIT_WINDOW, FULL_G, FULL_NMAX, MS_PER_UNIT, QUICK_G, QUICK_NMAX, plan, projected_cost
+from .plan import EQUILIBRIUM_G, EQUILIBRIUM_REALIZATIONS, FIT_WINDOW, FULL_G, FULL_NMAX, MS_PER_UNIT, QUICK_G, QUICK_NMAX, plan, projected_cost
 from .tables import runs_rows, write_tables
 from .text import report_text
 
@@ -52,13 +52,15 @@ PROG = "validation.report"
 
 
 def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, seed=2024,
-                 statics="hmc", progress=True, tiny=False, argv=(), executor=None, equilibrium_g=EQUILIBRIUM_G):
+                 statics="hmc", progress=True, tiny=False, argv=(), executor=None, equilibrium_g=EQUILIBRIUM_G,
+                 equilibrium_realizations=EQUILIBRIUM_REALIZATIONS):
     """Run (or load from DIR/cache) the plan, analyse, draw, write the CSVs and DIR/report.md.
     Returns the list of GResult, one per g."""
     t0 = time.perf_counter()
     os.makedirs(outdir, exist_ok=True)
     cache = os.path.join(outdir, "cache")
-    runs = plan(gs, nmax, quick=quick, seed=seed, statics=statics, tiny=tiny, equilibrium_g=equilibrium_g)
+    runs = plan(gs, nmax, quick=quick, seed=seed, statics=statics, tiny=tiny, equilibrium_g=equilibrium_g,
+                equilibrium_realizations=equilibrium_realizations)
     closer = lambda: None  # noqa: E731
     if executor is None:
         executor, closer = make_executor(workers, scheduler, tasks=sum(r.p["realizations"] for r in runs))
@@ -105,6 +107,9 @@ def add_arguments(p):
                    help=f"start the dynamics from exact equilibrium states, sized to resolve |n|^2 = 1, at g >= G "
                         f"(default {EQUILIBRIUM_G:g}; smaller G costs the CPU-hours the report states: use "
                         "--scheduler)")
+    p.add_argument("--equilibrium-realizations", type=int, default=EQUILIBRIUM_REALIZATIONS, metavar="N",
+                   help=f"realizations of each equilibrium-started dynamics run (default {EQUILIBRIUM_REALIZATIONS}; "
+                        "§ 4b of the report states how many resolve |n|^2 = 1)")
     p.add_argument("--dry-run", action="store_true", help="print the plan and its projected cost")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--tiny", action="store_true", help=argparse.SUPPRESS)
@@ -143,16 +148,20 @@ def run(args, argv=()) -> int:
         return _fail(f"--nmax must be an integer >= 2, got {nmax}")
     if not args.equilibrium_from >= 0:
         return _fail(f"--equilibrium-from must be a number >= 0, got {args.equilibrium_from}")
+    if args.equilibrium_realizations < 2:
+        return _fail(f"--equilibrium-realizations must be an integer >= 2, got {args.equilibrium_realizations}")
     if args.workers < 1:
         return _fail(f"--workers must be >= 1, got {args.workers}")
     try:
         if args.dry_run:
             _print_plan(plan(gs, nmax, quick=args.quick, seed=args.seed, statics=args.statics, tiny=args.tiny,
-                             equilibrium_g=args.equilibrium_from), args.workers)
+                             equilibrium_g=args.equilibrium_from,
+                             equilibrium_realizations=args.equilibrium_realizations), args.workers)
             return 0
         build_report(args.out, gs, nmax, quick=args.quick, workers=args.workers, scheduler=args.scheduler,
                      seed=args.seed, statics=args.statics, progress=not args.no_progress, tiny=args.tiny,
-                     argv=argv, equilibrium_g=args.equilibrium_from)
+                     argv=argv, equilibrium_g=args.equilibrium_from,
+                     equilibrium_realizations=args.equilibrium_realizations)
     except (ValueError, RuntimeError) as e:
         return _fail(e)
     return 0

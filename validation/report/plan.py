@@ -48,7 +48,8 @@ PLAIN_GRID_G = (0.1,)
 PLAIN_GRID_DT_DIVISOR = 4
 
 
-def plan(gs, nmax, *, quick=False, seed=2024, statics="hmc", tiny=False, equilibrium_g=EQUILIBRIUM_G):
+def plan(gs, nmax, *, quick=False, seed=2024, statics="hmc", tiny=False, equilibrium_g=EQUILIBRIUM_G,
+         equilibrium_realizations=EQUILIBRIUM_REALIZATIONS):
     """The runs of a report: per g a Langevin run (role "dynamics") and, for statics="hmc", an HMC
     run (role "statics"); in the full report also the paper's plain-grid method at PLAIN_GRID_G
     (`plain_grid_run`, role "plain grid").
@@ -59,7 +60,8 @@ def plan(gs, nmax, *, quick=False, seed=2024, statics="hmc", tiny=False, equilib
     2 τ_max from the SCE Gaussian state, measured duration T per realization set by a budget S of
     realization-steps per g (S = 1.2e5 quick, 4e5 full): T = clip(S dt/R − burn-in, T_min, 32)
     with T_min = 2 (quick) or 1 (full); lags up to min(T/2, 6 τ_max). g >= equilibrium_g
-    (default EQUILIBRIUM_G) in the full report: `equilibrium_dynamics`. HMC: 4 chains, 600 (quick) or 2000 (full) trajectories
+    (default EQUILIBRIUM_G) in the full report: `equilibrium_dynamics` with equilibrium_realizations
+    realizations. HMC: 4 chains, 600 (quick) or 2000 (full) trajectories
     after 50/100 burn-in trajectories, leapfrog ε = 0.2, L = 8. tiny: the equilibrium path too, at
     g >= max(equilibrium_g, 1), with 4 realizations of 4 τ_max and 20 burn-in trajectories per chain. Realization seeds: seed + 1000 i
     for the i-th g, + 1 for its HMC run, + 2 for the chains of its equilibrium states, + 3 for its
@@ -72,7 +74,7 @@ def plan(gs, nmax, *, quick=False, seed=2024, statics="hmc", tiny=False, equilib
         dt = coarse_dt(g, nmax)
         burn = 2.0 * tau_max(g)
         if full and g >= equilibrium_g:
-            runs.append(equilibrium_dynamics(g, nmax, s, dt))
+            runs.append(equilibrium_dynamics(g, nmax, s, dt, realizations=equilibrium_realizations))
         elif tiny and g >= max(equilibrium_g, 1.0):  # the same path, smoke-test sized
             runs.append(equilibrium_dynamics(g, nmax, s, dt, realizations=4, duration=4.0 * tau_max(g) * gamma_1(g, nmax),
                                              burn_in=20))

@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from .analysis import QI_MAX_GDT, correlation_g, favour
-from .plan import (EQUILIBRIUM_BURN_IN, EQUILIBRIUM_DURATION, FIT_WINDOW, MS_PER_UNIT, PLAIN_GRID_DT_DIVISOR,
+from .plan import (EQUILIBRIUM_BURN_IN, EQUILIBRIUM_DURATION, EQUILIBRIUM_REALIZATIONS, FIT_WINDOW, MS_PER_UNIT, PLAIN_GRID_DT_DIVISOR,
                    equilibrium_cost)
 
 #: the standard error of Γ_dyn/Γ_stat at |n|² = 1 at which the largest scale counts as resolved
@@ -293,13 +293,32 @@ def _largest_scale_section(results):
            markdown_table(["g", "start", "R × T", "Γ_dyn", "Γ_stat (HMC)", "Γ_dyn/Γ_stat", "e²C(2/Γ_stat) − 1"], rows),
            "", "Per g: " + "; ".join(words) + "."]
     if costly:
+        # realizations needed scale as (s.e./bar)²: measured where the equilibrium rule ran, else taken
+        # from the nearest g that ran it (the error per realization changes slowly with g)
+        ran = [(gr.g, gr.largest.realizations * (gr.largest.ratio.err[0] / RESOLVED_ERR) ** 2) for gr in results
+               if gr.largest is not None and gr.largest.equilibrium and np.isfinite(gr.largest.ratio.err[0])]
         rate = (f" ({per_step * 1e3:.2g} ms per realization-step measured in this report's equilibrium runs)"
                 if np.isfinite(per_step) else "")
-        out += ["", "Not resolved within this report's budget: " + "; ".join(
-            f"g = {g:g} (s.e. {e:.2g}) would cost {c / 3600:.2g} core-hours with the equilibrium rule at "
-            f"{MS_PER_UNIT['langevin']:g} ms per realization-step" for g, e, c in costly) + rate
-            + f". Run them on a cluster with `python -m validation report --out DIR --equilibrium-from "
-            f"{min(g for g, _, _ in costly):g} --scheduler ADDRESS` (the cached runs are reused)."]
+        parts = []
+        for g, e, c in costly:
+            # c: the rule's cost for EQUILIBRIUM_REALIZATIONS realizations; n: the realizations needed
+            own = next((n for gg, n in ran if gg == g), None)
+            if own is not None:
+                parts.append(f"g = {g:g} (s.e. {e:.2g}) needs about {math.ceil(own)} equilibrium realizations, "
+                             f"{c * own / EQUILIBRIUM_REALIZATIONS / 3600:.2g} core-hours")
+            elif ran:
+                gg, n = min(ran, key=lambda x: abs(math.log(x[0] / g)))
+                parts.append(f"g = {g:g} (s.e. {e:.2g}, burn-in runs) would need, at the error per realization measured "
+                             f"at g = {gg:g}, about {math.ceil(n)} equilibrium realizations, "
+                             f"{c * n / EQUILIBRIUM_REALIZATIONS / 3600:.2g} core-hours")
+            else:
+                parts.append(f"g = {g:g} (s.e. {e:.2g}): the equilibrium rule costs {c / 3600:.2g} core-hours per "
+                             f"{EQUILIBRIUM_REALIZATIONS} realizations")
+        out += ["", f"Not resolved within this report's budget (s.e. > {RESOLVED_ERR:g}): " + "; ".join(parts)
+                + f", at {MS_PER_UNIT['langevin']:g} ms per realization-step" + rate
+                + f". Run them on a cluster with `python -m validation report --out DIR --equilibrium-from "
+                f"{min(g for g, _, _ in costly):g} --equilibrium-realizations N --scheduler ADDRESS` (the other "
+                "cached runs are reused)."]
     return out + [""]
 
 
