@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import sce
-from sce.checks import MAX_G_NMAX4, check_scale
+from sce.checks import check_scale
 from sce.cli_util import json_value
 from sce.kernel import solve_memory
 from sce.lattice import SOLVE_ARRAYS
@@ -185,6 +185,11 @@ def memory_estimate(nmax: int, chains: int, trajectories: int, burn_in: int, wor
                + averaging + solve)
 
 
+#: the largest mode variance the linear model may have: its square (the errors' second moments)
+#: must stay a finite float64
+MAX_LINEAR_VARIANCE = 1e150
+
+
 def _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps, nleap, dealias, linear,
                 target_error, target_shell, backend):
     if not isinstance(g, (int, float, np.floating, np.integer)) or isinstance(g, bool) \
@@ -209,9 +214,9 @@ def _check_args(g, nmax, chains, trajectories, burn_in, seed, workers, mass, eps
              "give a larger eps, or nleap")
     if linear and g == 0:
         _bad("the linear model needs g > 0 (g = 0 has no stationary state)")
-    if linear and 0.5 / MAX_G_NMAX4 > g:
-        _bad(f"the linear model's variance 1/(2 g |n|^4) at |n| = 1 must stay below {MAX_G_NMAX4:g} "
-             f"(float64), so g >= {0.5 / MAX_G_NMAX4:g}; got {g!r}")
+    if linear and 0.5 / MAX_LINEAR_VARIANCE > g:
+        _bad(f"the linear model's variance 1/(2 g |n|^4) at |n| = 1 must stay below {MAX_LINEAR_VARIANCE:g} "
+             f"(its square enters the errors, in float64), so g >= {0.5 / MAX_LINEAR_VARIANCE:g}; got {g!r}")
     if eps is None and burn_in < 2:
         _bad("tuning eps needs burn_in >= 2 trajectories (or give eps)")
     if target_error is not None:

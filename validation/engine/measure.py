@@ -263,7 +263,7 @@ def static_statistics(var_real, matrix):
     v = var_real @ matrix.T  # (R, K)
     vm = v.mean(0)
     se = v.std(0, ddof=1) / np.sqrt(R) if R > 1 else np.full_like(vm, np.nan)
-    return vm, se, 1.0 / (2.0 * vm), se / (2.0 * vm**2)
+    return vm, se, 1.0 / (2.0 * vm), (se / vm) / (2.0 * vm)  # not se/(2 vm²): vm² under/overflows first
 
 
 def summarize(lattice, var_real, C_class_real, C_shell_real, lag_t, dts, fit_window=(0.0, 2.0)):
