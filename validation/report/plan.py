@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..api import coarse_dt
+from ..api import EQUILIBRIUM_BURN_IN, coarse_dt  # the HMC burn-in behind every equilibrium start
 from . import cache as RR
 from ..engine.integrators import tau_max
 from ..engine.lattice import gamma_sce
@@ -36,9 +36,6 @@ MS_PER_UNIT = {"langevin": 1.0, "hmc": 0.5}
 EQUILIBRIUM_G = 0.1
 EQUILIBRIUM_REALIZATIONS = 20
 EQUILIBRIUM_DURATION = 10.0
-#: HMC burn-in trajectories of each chain that draws an initial state (the shell variances'
-#: autocorrelation time is 1–3 trajectories: validation.sample)
-EQUILIBRIUM_BURN_IN = 100
 #: the paper's numerical method (forward Euler on the plain 41 × 41 grid, n_max = 20) is run at
 #: these g and its statics compared with the exact equilibrium
 PLAIN_GRID_G = (0.1,)
