@@ -527,6 +527,20 @@ def test_plain_grid_deviation():
     assert np.allclose(pg.deviation.err, [math.hypot(0.1, 1.1 * 0.01), math.hypot(0.2 / 5, 4 * 0.05 / 25)], rtol=1e-14)
 
 
+def _cached_dynamics(report_dir, g):
+    """The cached record of the dynamics run of g in a report directory."""
+    import json
+    from validation.engine.runner import read_checked
+    from validation.report.cache import load_result
+    cache = os.path.join(report_dir, "cache")
+    for name in sorted(os.listdir(cache)):
+        if name.endswith(".json"):
+            meta = json.loads(read_checked(os.path.join(cache, name)))
+            if meta.get("role") == "dynamics" and float(meta.get("g", -1)) == g:
+                return load_result(os.path.join(cache, name[:-5] + ".npz"))
+    raise AssertionError(f"no cached dynamics run of g = {g}")
+
+
 def test_tiny_report_largest_scale_section(tiny_report):
     """g = 5 of the tiny report runs the equilibrium path: its § 4b row equals table_largest.csv,
     which equals Γ_dyn (Langevin) over Γ_stat (HMC) of table_dynamics / the HMC run."""
@@ -538,12 +552,19 @@ def test_tiny_report_largest_scale_section(tiny_report):
     for g, r in by_g.items():
         d = next(x for x in _csv(os.path.join(tiny_report, "table_dynamics.csv"))
                  if float(x["g"]) == g and int(x["n2"]) == 1)
-        assert float(r["gamma_dyn"]) == float(d["gamma_dyn"])
+        if int(r["control_variate"]):  # the equilibrium run's control-variate estimate, from its cached record
+            rec = _cached_dynamics(tiny_report, g)
+            assert float(r["gamma_dyn"]) == float(rec.control_gamma_dynamic)
+            assert float(r["gamma_dyn_plain"]) == float(rec.control_plain_gamma_dynamic)
+            assert 0 <= float(r["variance_ratio"]) == float(rec.control_variance_ratio)
+        else:
+            assert float(r["gamma_dyn"]) == float(d["gamma_dyn"])
         assert float(r["ratio_dyn_stat"]) == pytest.approx(float(r["gamma_dyn"]) / float(r["gamma_stat_hmc"]), rel=1e-14)
+    assert [int(by_g[g]["control_variate"]) for g in (0.5, 5.0)] == [0, 1]
     tab = _table_rows(md, "| g | start |")
     assert [float(x[0]) for x in tab] == [0.5, 5.0]
     for x in tab:
-        m = PM.fullmatch(x[5])
+        m = PM.fullmatch(x[7])
         q = float(by_g[float(x[0])]["ratio_dyn_stat"])
         assert m and abs(float(m.group(1)) - q) <= 0.5001 * 10.0**-len(m.group(1).split(".")[1])
     # a g whose error exceeds the bar is called unresolved, with the realizations it needs: R (s.e./0.10)²

@@ -71,6 +71,8 @@ from .engine.backend import run_backend
 from .engine.ensemble import run_ensemble
 from .engine.integrators import C_ETD, INTEGRATORS, paper_duration, pow2_below, tau_max
 from .engine.lattice import CompactLattice, gamma_sce
+from .engine.control import MAX_SERIES as CONTROL_MAX_SERIES, SAMPLES_PER_DECAY as CONTROL_SAMPLES_PER_DECAY
+from .engine.control import ControlStatistics, estimate as control_estimate
 from .engine.measure import Statistics, levels_for, summarize
 from .engine.model import DEALIAS, grid_size
 from .engine.runner import spec_hash
@@ -79,7 +81,7 @@ from .io import save
 from .richardson import richardson as extrapolate
 
 __all__ = ["simulate", "SimulationSpec", "SimulationResult", "ModeStatistics", "Statistics",
-           "build_spec", "coarse_dt", "BATCH_POINTS"]
+           "ControlStatistics", "build_spec", "coarse_dt", "control_rate_default", "BATCH_POINTS"]
 
 #: default batch: realizations per chunk ~ BATCH_POINTS / M^2 (8 at nmax = 20, 2 at 40, 1 at 80),
 #: where benchmarks/bench_simulator.py finds the per-realization cost lowest.
@@ -113,7 +115,10 @@ class SimulationSpec(RunParameters):
     gamma_nl = max_n (Γ_SCE,n - g|n|^4), the largest nonlinear rate (0 for the linear model);
     levels, p: the multiple-tau correlator (validation.engine.measure); backend: the array
     backend the chunks run on (`validation.engine.backend`; part of the checkpoints' identity
-    unless numpy).
+    unless numpy). control_class K > 0: the control variate of class |n|² = K
+    (`validation.engine.control`) with the companion's rate control_rate, series every
+    control_every steps and lags up to control_lags series samples (0: none; then absent from
+    the checkpoints' identity).
     """
 
     fft_workers: int
@@ -124,6 +129,10 @@ class SimulationSpec(RunParameters):
     gamma_max: float
     gamma_nl: float
     backend: str = "numpy"
+    control_class: int = 0
+    control_rate: float = 0.0
+    control_every: int = 0
+    control_lags: int = 0
 
     @property
     def total_steps(self) -> int:
@@ -160,6 +169,7 @@ class SimulationResult(RunParameters):
     residual: float = float("nan")
     iterations: int = 0
     extra: dict = field(default_factory=dict)
+    control: ControlStatistics | None = None
 
     def summary(self) -> dict:
         """The --json summary: run data, then per shell and per class the three Γ's with errors
@@ -177,7 +187,8 @@ class SimulationResult(RunParameters):
             "linear": self.linear, "operator": self.operator, "fit_window": list(self.fit_window),
             "wall_seconds": self.wall_seconds, "version": self.version,
             **({"backend": self.extra["backend"]} if "backend" in self.extra else {}),
-            "shells": rows("n", self.shell), "classes": rows("n2", self.n2class)})
+            "shells": rows("n", self.shell), "classes": rows("n2", self.n2class),
+            **({} if self.control is None else {"control": self.control.summary()})})
 
     def save(self, path: str):
         """Write the result to .npz or .h5/.hdf5 (see `validation.io`)."""
@@ -293,7 +304,7 @@ def _check_memory(nmax, dealias, batch, R, workers, levels, p, linear):
 def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=0,
                integrator="etd", dealias="exact", linear=False, operator=None,
                fft_workers=1, batch=None, burn_in=None, sample_every=1, max_lag=None,
-               p=16, workers=1, backend="numpy") -> SimulationSpec:
+               p=16, workers=1, backend="numpy", control_class=0, control_rate=None) -> SimulationSpec:
     """Validate the arguments of `simulate` and resolve the default rules (module docstring).
 
     A run whose `memory_estimate` exceeds `available_memory` is refused before anything is
@@ -370,11 +381,55 @@ def build_spec(g, nmax, *, dt=None, steps=None, time=None, realizations=8, seed=
         ml = int(math.ceil(ml))
     levels = levels_for(max(ml, 3), p)
     _check_memory(nmax, dealias, batch, R, workers, levels, p, linear)
+    ctl = _control(g, nmax, linear, dt, steps, ml * sample_every, control_class, control_rate)
     return SimulationSpec(g=g, nmax=nmax, dt=dt, steps=steps, burn_in_steps=burn_steps, realizations=R,
                           seed=seed, integrator=integrator, dealias=dealias, linear=bool(linear),
                           operator=operator, fft_workers=fft_workers, batch=batch,
                           sample_every=sample_every, levels=int(levels), p=p,
-                          gamma_max=gamma_max, gamma_nl=gamma_nl, backend=backend)
+                          gamma_max=gamma_max, gamma_nl=gamma_nl, backend=backend, **ctl)
+
+
+def control_rate_default(g, nmax, K, linear=False) -> float:
+    """The companion's default rate for class |n|² = K (`validation.engine.control`): g K² for the
+    linear model (its exact rate), else the screened (SCSA) lattice theory's Γ of the class, the
+    closest of the solved theories to the measured Γ_stat at small |n|; the SCE lattice rate
+    where the SCSA solve does not converge (any rate is unbiased; the closer, the smaller the
+    variance)."""
+    if linear:
+        return g * K * K
+    lat = CompactLattice(nmax)
+    j = np.flatnonzero(lat.n2.ravel() == K)[0]
+    try:
+        from sce.screened import solve_screened_lattice  # noqa: PLC0415 -- only for the control variate
+        return float(lat.from_full_plane(solve_screened_lattice(g, nmax).values).ravel()[j])
+    except sce.ConvergenceError:
+        return float(gamma_sce(g, nmax).ravel()[j])
+
+
+def _control(g, nmax, linear, dt, steps, max_lag_steps, K, rate) -> dict:
+    """The control-variate fields of a spec (control_class 0: none)."""
+    K = _integer("control_class", K, 0)
+    if K == 0:
+        if rate is not None:
+            _bad("control_rate needs control_class")
+        return {}
+    lat = CompactLattice(nmax)
+    if K not in set(np.asarray(lat.classes).tolist()):
+        _bad(f"control_class must be a |n|^2 class of the lattice (n_x^2 + n_y^2 with |n_x|, |n_y| <= {nmax}), got {K}")
+    rate = control_rate_default(g, nmax, K, linear) if rate is None else _positive("control_rate", rate)
+    if rate * dt < 2.0**-52:
+        _bad(f"control_rate * dt = {rate * dt:.3g} < 2^-52: the companion would not move in float64")
+    x = 1.0 / (CONTROL_SAMPLES_PER_DECAY * rate * dt)  # series steps per sample, ~32 samples per 1/Γ_c
+    every = int(pow2_below(x, strict=False)) if x >= 1 else 1
+    nser = steps // every + 1
+    if nser < 3:  # its fits need lags 0, 1, 2 series samples
+        _bad(f"the control variate needs at least 3 series samples (one every {every} steps, "
+             f"~1/(32 control_rate dt)), got {nser}: run longer")
+    if nser > CONTROL_MAX_SERIES:
+        _bad(f"the control variate would record {nser} samples per realization (at most {CONTROL_MAX_SERIES}): "
+             f"run shorter or with a larger control_rate")
+    lags = min(nser - 1, max(2, int(math.ceil(max_lag_steps / every))))
+    return dict(control_class=K, control_rate=float(rate), control_every=every, control_lags=lags)
 
 
 def _run_data(spec: SimulationSpec, *, executor, workers, checkpoint, progress, segment,
@@ -386,17 +441,28 @@ def _run_data(spec: SimulationSpec, *, executor, workers, checkpoint, progress, 
                           initial=initial, offset=offset)
     if finals is None:
         return None
-    return dict(var=np.concatenate([c["var"] for c in finals]),
-                C_class=np.concatenate([c["C_class"] for c in finals]),
-                C_shell=np.concatenate([c["C_shell"] for c in finals]),
-                C_mode_sum=sum(c["C_mode_sum"] for c in finals), lag_samples=finals[0]["lag_samples"],
-                step_seconds=float(sum(c["step_seconds"] for c in finals)),
-                elapsed=_time.perf_counter() - t0)
+    out = dict(var=np.concatenate([c["var"] for c in finals]),
+               C_class=np.concatenate([c["C_class"] for c in finals]),
+               C_shell=np.concatenate([c["C_shell"] for c in finals]),
+               C_mode_sum=sum(c["C_mode_sum"] for c in finals), lag_samples=finals[0]["lag_samples"],
+               step_seconds=float(sum(c["step_seconds"] for c in finals)),
+               elapsed=_time.perf_counter() - t0)
+    if "control" in finals[0]:  # per-realization pair sums of the control variate (validation.engine.control)
+        out.update({f"ctl_{k}": np.concatenate([c["control"][k] for c in finals]) for k in _CONTROL_PER_REAL})
+        out["ctl_npairs"] = finals[0]["control"]["npairs"]
+    return out
+
+
+_CONTROL_PER_REAL = ("Ph", "Py", "Ey")
+_CONTROL_KEYS = tuple(f"ctl_{k}" for k in _CONTROL_PER_REAL) + ("ctl_npairs",)
 
 
 def _merge(parts: list) -> dict:
     """The data of several runs of independent realizations, in realization order."""
-    cat = {k: np.concatenate([d[k] for d in parts]) for k in ("var", "C_class", "C_shell")}
+    keys = ("var", "C_class", "C_shell") + tuple(f"ctl_{k}" for k in _CONTROL_PER_REAL if f"ctl_{k}" in parts[0])
+    cat = {k: np.concatenate([d[k] for d in parts]) for k in keys}
+    if "ctl_npairs" in parts[0]:
+        cat["ctl_npairs"] = parts[0]["ctl_npairs"]
     return dict(cat, C_mode_sum=sum(d["C_mode_sum"] for d in parts), lag_samples=parts[0]["lag_samples"],
                 step_seconds=float(sum(d["step_seconds"] for d in parts)),
                 elapsed=float(sum(d["elapsed"] for d in parts)))
@@ -414,6 +480,11 @@ def _result(spec: SimulationSpec, data: dict, fit_window) -> SimulationResult:
     mve = (var.std(0, ddof=1) / np.sqrt(R)).reshape(lat.shape) if R > 1 else np.full(lat.shape, np.nan)
     mode_C = (data["C_mode_sum"] / R).reshape((len(lags),) + lat.shape)
     elapsed = data["elapsed"]
+    control = None
+    if "ctl_Ph" in data:
+        control = control_estimate(spec.control_class, spec.control_rate,
+                                   [dict(Ph=data["ctl_Ph"], Py=data["ctl_Py"], Ey=data["ctl_Ey"], npairs=data["ctl_npairs"])],
+                                   spec.dt * spec.control_every, tuple(fit_window))
     return SimulationResult(
         g=spec.g, nmax=spec.nmax, dt=spec.dt, steps=spec.steps, burn_in_steps=spec.burn_in_steps,
         realizations=R, seed=spec.seed, integrator=spec.integrator, dealias=spec.dealias,
@@ -422,7 +493,7 @@ def _result(spec: SimulationSpec, data: dict, fit_window) -> SimulationResult:
         extra=dict(chunk_step_seconds=data["step_seconds"],
                    **({} if spec.backend == "numpy" else {"backend": spec.backend})),
         version=sce.__version__, lags=lags, shell=st["shell"], n2class=st["class"],
-        mode=ModeStatistics(mv, mve, mode_C))
+        mode=ModeStatistics(mv, mve, mode_C), control=control)
 
 
 def _run(spec: SimulationSpec, fit_window, **run) -> SimulationResult | None:
@@ -447,7 +518,8 @@ def _load_batch(checkpoint, b, spec, offset) -> dict | None:
     with np.load(path) as z:
         if str(z["spec_hash"]) != spec_hash(spec) or int(z["offset"]) != offset:
             raise ValueError(f"checkpoint {path} was written with different parameters; remove it")
-        d = {k: z[k] for k in ("var", "C_class", "C_shell", "C_mode_sum", "lag_samples")}
+        d = {k: z[k] for k in ("var", "C_class", "C_shell", "C_mode_sum", "lag_samples") + _CONTROL_KEYS
+             if k in z.files}
         return dict(d, step_seconds=float(z["step_seconds"]), elapsed=0.0)  # elapsed: this call's only
 
 
@@ -513,7 +585,11 @@ def _to_target(g, nmax, kw, fit_window, run, *, checkpoint, stop_after_segments,
         done += count
         res = _result(spec, _merge(parts), fit_window)
         c = res.n2class
-        rel = max(abs(c.gamma_dynamic_err[k] / c.gamma_dynamic[k]), abs(c.gamma_static_err[k] / c.gamma_static[k]))
+        if res.control is not None and res.control.K == int(target_class):  # the control variate's estimates
+            cv = res.control
+            rel = max(abs(cv.gamma_dynamic_err / cv.gamma_dynamic), abs(cv.gamma_static_err / cv.gamma_static))
+        else:
+            rel = max(abs(c.gamma_dynamic_err[k] / c.gamma_dynamic[k]), abs(c.gamma_static_err[k] / c.gamma_static[k]))
         if not math.isfinite(rel):
             raise ValueError(f"Γ_dyn of the class |n|^2 = {int(target_class)} is not measured by this run "
                              "(nan: fewer than 3 lags in its fit window); choose another class or a longer run")
@@ -554,7 +630,8 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed
              sample_every=1, fit_window=(0.0, 2.0), max_lag=None, progress=False,
              richardson=False, initial=None, target_error=None, target_class=1,
              max_realizations=MAX_REALIZATIONS, log=None, segment=None,
-             stop_after_segments=None, backend="numpy") -> SimulationResult | None:
+             stop_after_segments=None, backend="numpy", control_class=0,
+             control_rate=None) -> SimulationResult | None:
     """Run an ensemble of eq:langevin equ nondim and measure statics and dynamics (module doc).
 
     realizations: default 8, or the number of `initial` states.
@@ -587,6 +664,12 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed
     backend: the array backend of the run (module docstring); a library that is missing, or a
     GPU backend with workers > 1, is a ValueError.
 
+    control_class=K (> 0): also measure class |n|^2 = K with the control variate of
+    `validation.engine.control` (a companion Ornstein–Uhlenbeck process with rate control_rate,
+    default `control_rate_default`, driven by the same noise; unbiased, and much less noisy where
+    the class is nearly linear): ``result.control`` (`ControlStatistics`). A target_error run
+    whose target_class is K then measures its error on these estimates.
+
     segment: steps per segment, the interval between checkpoints (a multiple of 64; default about
     1.5e8 grid points x steps). stop_after_segments (for tests of resume): stop, as if interrupted,
     after that many segments, leaving the checkpoints behind, and return None.
@@ -605,7 +688,8 @@ def simulate(g, nmax, *, dt=None, steps=None, time=None, realizations=None, seed
     kw = dict(dt=dt, steps=steps, time=time, realizations=realizations, seed=seed,
               integrator=integrator, dealias=dealias, linear=linear, operator=operator,
               fft_workers=fft_workers, batch=batch, burn_in=burn_in, sample_every=sample_every,
-              max_lag=max_lag, workers=workers, backend=backend)
+              max_lag=max_lag, workers=workers, backend=backend, control_class=control_class,
+              control_rate=control_rate)
     if initial is not None:  # the arguments first (build_spec's messages), then the states against them
         base = build_spec(g, nmax, **dict(kw, realizations=realizations or 1))
         initial = initial_states(initial, base.g, base.nmax, base.dealias, realizations)

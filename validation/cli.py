@@ -68,6 +68,12 @@ def add_simulate_arguments(p: argparse.ArgumentParser):
                         "from new exact equilibrium states (HMC chains seeded from FILE's seed)")
     p.add_argument("--target-class", type=int, default=1, metavar="K2",
                    help="the |n|^2 class of --target-error (default 1)")
+    p.add_argument("--control", action="store_true",
+                   help="also measure the class --target-class with a control variate: a companion Ornstein-Uhlenbeck "
+                        "process driven by the same noise, whose correlation is known exactly (unbiased; at |n|^2 = 1 "
+                        "it cuts the variance of C(t) ~10-30 fold); --target-error then uses its errors")
+    p.add_argument("--control-rate", type=float, default=None, metavar="RATE",
+                   help="the companion's rate (default: the screened lattice theory's Γ of the class; g K2^2 with --linear)")
     p.add_argument("--out", default=None, help="write FILE.npz, or FILE.h5 with h5py (parameters, seed, version, statistics, C(t)); "
                         "checkpoints FILE.ckpt/ while running")
     p.add_argument("--json", action="store_true", help="print a JSON summary (shells and |n|^2 classes)")
@@ -100,7 +106,9 @@ def run_simulate(a) -> int:
                        workers=a.workers, checkpoint=ckpt, burn_in=a.burn_in,
                        progress=not a.no_progress, richardson=a.richardson, initial=a.initial,
                        target_error=a.target_error, target_class=a.target_class,
-                       log=lambda line: sys.stderr.write(f"{a.prog}: {line}\n"), backend=a.backend)
+                       log=lambda line: sys.stderr.write(f"{a.prog}: {line}\n"), backend=a.backend,
+                       control_class=a.target_class if a.control else 0,
+                       control_rate=a.control_rate)
     except BlowUpError as e:
         sys.stderr.write(f"{a.prog}: {e}\n")
         return 1
@@ -120,6 +128,12 @@ def run_simulate(a) -> int:
             f = lambda x: float("nan") if x is None else float(x)  # noqa: E731 -- "inf" in strict JSON
             print(f"{sh['n']:5d} {f(sh['gamma_static']):14.6g} {f(sh['gamma_static_err']):9.2g} "
                   f"{f(sh['gamma_dynamic']):14.6g} {f(sh['gamma_dynamic_err']):9.2g} {f(sh['gamma_initial']):14.6g} {f(sh.get('gamma_initial_err')):9.2g}")
+        if res.control is not None:
+            c = res.control
+            print(f"control variate, class |n|^2 = {c.K} (companion rate {c.rate:.6g}): gamma_static {c.gamma_static:.6g} "
+                  f"+- {c.gamma_static_err:.2g}, gamma_dynamic {c.gamma_dynamic:.6g} +- {c.gamma_dynamic_err:.2g} "
+                  f"(without it, same series: {c.plain_gamma_static:.6g} +- {c.plain_gamma_static_err:.2g}, "
+                  f"{c.plain_gamma_dynamic:.6g} +- {c.plain_gamma_dynamic_err:.2g}); variance left {c.variance_ratio:.3g}")
     return 0
 
 

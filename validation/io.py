@@ -2,8 +2,9 @@
 
 One flat record: the run's parameters, seed, package version, ``lags``, ``shells``/``classes``
 (the labels), ``shell_<q>`` and ``class_<q>`` for every statistic q of `Statistics`,
-``mode_variance``, ``mode_variance_err``, ``mode_C``, and ``summary_json`` (the --json summary;
-in HDF5 the root attribute of that name).
+``mode_variance``, ``mode_variance_err``, ``mode_C``, with a control variate
+``control_<q>`` for every field q of `validation.engine.control.ControlStatistics`, and
+``summary_json`` (the --json summary; in HDF5 the root attribute of that name).
 """
 from __future__ import annotations
 
@@ -44,6 +45,8 @@ def flat_record(res) -> dict:
             if f.name != "labels":
                 d[f"{prefix}_{f.name}"] = getattr(st, f.name)
     d["mode_variance"], d["mode_variance_err"], d["mode_C"] = res.mode.variance, res.mode.variance_err, res.mode.C
+    if getattr(res, "control", None) is not None:
+        d.update({f"control_{f.name}": getattr(res.control, f.name) for f in dataclasses.fields(res.control)})
     d.update({k: getattr(res, k) for k in _STATUS_FIELDS})
     d["summary_json"] = dumps(res.summary())
     return {k: np.asarray(v) for k, v in d.items()}

@@ -38,6 +38,7 @@ import numpy as np
 from .backend import resolve
 from .integrators import INTEGRATORS, BlowUpError
 from .lattice import CompactLattice, gamma_sce
+from . import control as CV
 from .measure import MultiTau
 from .model import FvKModel, grid_size
 from .noise import gaussian_field, generator_from_state, generator_state, noise_stream, unit_noise_batch
@@ -74,6 +75,20 @@ def _setup(spec):
     with _LOCK:
         _CACHE[key] = hit
     return hit
+
+
+def control_setup(spec):
+    """(entries, weights, a, s, v) of the control variate of spec's class spec.control_class
+    (`validation.engine.control`): flat compact-layout indices and class weights of its entries,
+    the companion's factor a = e^{-Γ_c dt}, the integrator's noise amplitude s and the companion's
+    stationary variance v on those entries; None when the run has none."""
+    if not getattr(spec, "control_class", 0):
+        return None
+    lat, _, stepper, _ = _setup(spec)
+    idx, wts = CV.class_entries(lat, spec.control_class)
+    amp = np.asarray(stepper.noise_amplitude, float).ravel()[idx]
+    a, v = CV.companion_constants(spec.control_rate, amp, spec.dt)
+    return idx, wts, a, amp, v
 
 
 def spec_backend(spec):
@@ -117,8 +132,14 @@ def init_chunk(spec, first: int, count: int, initial=None, state_first: int | No
     s0 = first if state_first is None else state_first
     xi = np.stack(xi) if initial is None else initial.states[s0:s0 + count].copy()
     mt = MultiTau(spec.levels, spec.p, (count, xi.shape[1] * xi.shape[2]))
-    return dict(first=first, count=count, step=0, xi=xi, rng_states=rng_states, corr=mt.state(),
-                step_seconds=0.0)
+    out = dict(first=first, count=count, step=0, xi=xi, rng_states=rng_states, corr=mt.state(),
+               step_seconds=0.0)
+    ctl = control_setup(spec)
+    if ctl is not None:  # the companion starts at the field's values; the series at step burn-in
+        y0 = xi.reshape(count, -1)[:, ctl[0]].copy()
+        first_sample = y0[:, None, :] if spec.burn_in_steps == 0 else np.empty((count, 0, y0.shape[1]), complex)
+        out.update(ctl_y=y0.copy(), ctl_y0=y0, ctl_h=first_sample.copy(), ctl_ys=first_sample.copy())
+    return out
 
 
 def run_segment(spec, state: dict, nsteps: int) -> dict:
@@ -135,15 +156,53 @@ def run_segment(spec, state: dict, nsteps: int) -> dict:
     bound[0, 0] = np.inf
     t0 = time.perf_counter()
     end = step + nsteps
+    ctl = _Companion(spec, state, backend) if "ctl_y" in state else None
     with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, not warned
-        _loop(spec, lat, stepper, rngs, xi, mt, step, end, backend.asarray(bound), backend)
+        _loop(spec, lat, stepper, rngs, xi, mt, step, end, backend.asarray(bound), backend, ctl)
     backend.synchronize()
     secs = state["step_seconds"] + (time.perf_counter() - t0)
-    return dict(first=state["first"], count=B, step=end, xi=backend.to_host(xi),
-                rng_states=[generator_state(r) for r in rngs], corr=mt.state(), step_seconds=secs)
+    out = dict(first=state["first"], count=B, step=end, xi=backend.to_host(xi),
+               rng_states=[generator_state(r) for r in rngs], corr=mt.state(), step_seconds=secs)
+    if ctl is not None:
+        out.update(ctl.state(state))
+    return out
 
 
-def _loop(spec, lat, stepper, rngs, xi, mt, step, end, bound, backend):
+class _Companion:
+    """The control variate's companion y within one segment (`validation.engine.control`): advanced
+    with the noise increments of its class's entries, both series recorded every control_every steps
+    after the burn-in."""
+
+    def __init__(self, spec, state, backend):
+        idx, _, self.a, amp, _ = control_setup(spec)
+        xp = self.xp = backend.xp
+        self.backend, self.every, self.burn = backend, spec.control_every, spec.burn_in_steps
+        self.idx, self.amp = backend.asarray(idx), backend.asarray(amp.astype(complex))
+        self.y = backend.asarray(state["ctl_y"].copy())
+        self.hs, self.ys = [], []
+        del xp
+
+    def noise(self, w):
+        """The increments s w of the class's entries (B, M); taken before the step scales w."""
+        B = w.shape[0]
+        return self.xp.take(self.xp.reshape(w, (B, -1)), self.idx, axis=1) * self.amp
+
+    def advance(self, inc, xi, step):
+        self.y = self.a * self.y + inc
+        if step >= self.burn and (step - self.burn) % self.every == 0:
+            self.hs.append(self.xp.take(self.xp.reshape(xi, (xi.shape[0], -1)), self.idx, axis=1))
+            self.ys.append(self.y)
+
+    def state(self, old) -> dict:
+        h, ys = old["ctl_h"], old["ctl_ys"]
+        if self.hs:
+            to = self.backend.to_host
+            h = np.concatenate([h, np.stack([to(x) for x in self.hs], axis=1)], axis=1)
+            ys = np.concatenate([ys, np.stack([to(x) for x in self.ys], axis=1)], axis=1)
+        return dict(ctl_y=self.backend.to_host(self.y), ctl_y0=old["ctl_y0"], ctl_h=h, ctl_ys=ys)
+
+
+def _loop(spec, lat, stepper, rngs, xi, mt, step, end, bound, backend, ctl=None):
     B, xp = xi.shape[0], backend.xp
     flat = xp.reshape(xi, (B, -1))  # the sample the correlator sees (numpy: a view of xi)
     on_host = backend.name == "numpy"
@@ -152,8 +211,11 @@ def _loop(spec, lat, stepper, rngs, xi, mt, step, end, bound, backend):
         nb = min(NOISE_BLOCK, end - step)
         w = unit_noise_batch(rngs, lat, NOISE_BLOCK, None if on_host else backend)  # a full block: resumable
         for k in range(nb):
+            inc = None if ctl is None else ctl.noise(w[k, ...])
             stepper.step(xi, w[k, ...])
             step += 1
+            if ctl is not None:
+                ctl.advance(inc, xi, step)
             if step > burn and (step - burn) % every == 0:
                 mt.add(flat if on_host else xp.reshape(xi, (B, -1)))
         bad = (not bool(xp.all(xp.isfinite(xi)))) or bool(xp.any(xp.abs(xi) ** 2 > bound))
@@ -180,9 +242,14 @@ def finalize_chunk(spec, state: dict) -> dict:
     cn = np.moveaxis(cn, 1, 0)  # (B, nlags, nm)
     var = c0.copy()
     var[:, 0] = 0.0
-    return dict(var=var, C_class=cn @ lat.class_matrix.T, C_shell=cn @ lat.shell_matrix.T,
-                C_mode_sum=cn.sum(0), lag_samples=mt.lags()[ok], step=state["step"],
-                step_seconds=state["step_seconds"])
+    out = dict(var=var, C_class=cn @ lat.class_matrix.T, C_shell=cn @ lat.shell_matrix.T,
+               C_mode_sum=cn.sum(0), lag_samples=mt.lags()[ok], step=state["step"],
+               step_seconds=state["step_seconds"])
+    ctl = control_setup(spec)
+    if ctl is not None:
+        _, wts, a, _, v = ctl
+        out["control"] = CV.finalize(state, wts, a, v, spec.control_every, spec.burn_in_steps, spec.control_lags)
+    return out
 
 
 def init_task(spec, i: int, initial=None, offset: int = 0) -> dict:

@@ -98,6 +98,7 @@ class Euler:
             raise ValueError("euler integrates no linear operator exactly (operator must be None)")
         self.model, self.dt = model, float(dt)
         self.sqdt = math.sqrt(self.dt)
+        self.noise_amplitude = np.full(np.shape(model.rate), self.sqdt)  # the increment is noise_amplitude * w
 
     @staticmethod
     def default_dt(g, nmax, gamma_max, gamma_nl, operator="bare"):
@@ -144,6 +145,7 @@ class ETD:
             s2 = np.where(lam > 0, -np.expm1(-2 * x) / (2 * lam), self.dt)
         self.phi1 = phi
         self.sigma = np.sqrt(s2)
+        self.noise_amplitude = self.sigma  # the increment is noise_amplitude * w
         # R = N + (Lambda - g|n|^4) xi, so e^{-x} xi + phi1 R = A xi + phi1 N: one factor for the xi terms
         self.A = self.E1 + self.phi1 * (lam - model.rate)
         self._consts = HostConstants(A=self.A, phi1=self.phi1, sigma=self.sigma)

@@ -220,7 +220,7 @@ def initial_rate(dts, C):
     return np.where(C[..., 2, :] > np.exp(-1.0), r, np.nan)
 
 
-def _jackknife(per_real, func):
+def jackknife(per_real, func):
     """Estimate func(mean) and its jackknife standard error over the leading (realization) axis."""
     R = per_real.shape[0]
     tot = per_real.sum(0)
@@ -277,8 +277,8 @@ def summarize(lattice, var_real, C_class_real, C_shell_real, lag_t, dts, fit_win
     for name, labels, mat, Creal in (("shell", lattice.shells, lattice.shell_matrix, C_shell_real),
                                      ("class", lattice.classes, lattice.class_matrix, C_class_real)):
         vm, se, gs, gse = static_statistics(var_real, mat)
-        gd, gde = _jackknife(Creal, lambda c: fit_gamma(lag_t, c, gs, fit_window))
-        gi, gie = _jackknife(Creal, lambda c: initial_rate(dts, c))
+        gd, gde = jackknife(Creal, lambda c: fit_gamma(lag_t, c, gs, fit_window))
+        gi, gie = jackknife(Creal, lambda c: initial_rate(dts, c))
         Ce = (Creal.std(0, ddof=1) / np.sqrt(R)) if R > 1 else np.full_like(Creal[0], np.nan)
         out[name] = Statistics(labels, vm, se, gs, gse, gd, gde, gi, gie, Creal.mean(0), Ce)
     return out

@@ -75,10 +75,14 @@ def progress_bar(total: float, label: str, enabled: bool) -> tqdm:
 def spec_hash(spec) -> str:
     """A short hash of a spec (a dataclass or a dict of JSON values). Its ``backend`` enters only
     when it is not numpy (other backends give other numbers), so a numpy spec hashes as it did
-    before specs had a backend: its checkpoints stay valid."""
+    before specs had a backend: its checkpoints stay valid; so do the control-variate fields
+    (only when the run has one)."""
     d = dataclasses.asdict(spec) if dataclasses.is_dataclass(spec) else dict(spec)
     if d.get("backend") == "numpy":
         del d["backend"]
+    if not d.get("control_class", 1):  # a run without the control variate hashes as before it existed
+        for k in ("control_class", "control_rate", "control_every", "control_lags"):
+            d.pop(k, None)
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 

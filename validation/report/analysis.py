@@ -95,7 +95,9 @@ class LargestScale:
     Γ_stat of HMC (exact, no time-step bias), and the departure e² C(t) − 1 of C from the single
     exponential e^(−Γ_stat t) at t = 2/Γ_stat (HMC's Γ_stat). equilibrium: whether the Langevin run
     started from exact equilibrium states (else from the SCE Gaussian after a burn-in);
-    realizations R and duration T of that run."""
+    realizations R and duration T of that run. control: whether Γ_dyn and C come from the control
+    variate of the run (`validation.engine.control`); then plain_gamma_dyn is the estimate from the
+    same series without it and variance_ratio the variance it leaves (NaN otherwise)."""
 
     equilibrium: bool
     realizations: int
@@ -104,6 +106,9 @@ class LargestScale:
     gamma_stat: Estimate
     ratio: Estimate
     departure: Estimate
+    control: bool = False
+    plain_gamma_dyn: Estimate | None = None
+    variance_ratio: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -277,17 +282,30 @@ def _largest(L, lang_meta, H) -> LargestScale | None:
         return None
     j = int(np.flatnonzero(np.asarray(L.classes) == 1)[0])
     jh = int(np.flatnonzero(np.asarray(H.classes) == 1)[0])
-    gd = _est(L, "class_gamma_dynamic", slice(j, j + 1))
     gs = _est(H, "class_gamma_static", slice(jh, jh + 1))
-    t = np.asarray(L.lags, float)
+    control = int(np.asarray(getattr(L, "control_K", 0))) == 1
+    if control:  # the control variate's estimates (validation.engine.control)
+        gd = Estimate(np.atleast_1d(np.asarray(L.control_gamma_dynamic, float)),
+                      np.atleast_1d(np.asarray(L.control_gamma_dynamic_err, float)))
+        t, Cs, Ces = (np.asarray(x, float)[:, None] for x in (L.control_lags, L.control_C, L.control_C_err))
+        t = t[:, 0]
+    else:
+        gd = _est(L, "class_gamma_dynamic", slice(j, j + 1))
+        t = np.asarray(L.lags, float)
+        Cs, Ces = np.asarray(L.class_C, float)[:, j:j + 1], np.asarray(L.class_C_err, float)[:, j:j + 1]
     t0 = 2.0 / gs.value
-    C = interp_columns(t, np.asarray(L.class_C, float)[:, j:j + 1], t0)
-    Ce = interp_columns(t, np.asarray(L.class_C_err, float)[:, j:j + 1], t0)
+    C = interp_columns(t, Cs, t0)
+    Ce = interp_columns(t, Ces, t0)
     # C(t0) with t0 = 2/Γ_stat uncertain through Γ_stat: dC/dt0 ≈ −Γ C, δt0 = t0 δΓ/Γ
     dep = Estimate(math.e**2 * C - 1.0, math.e**2 * np.hypot(Ce, 2.0 * C * gs.err / gs.value))
     res = lang_meta.get("resolved", {})
+    plain = vr = None
+    if control:
+        plain = Estimate(np.atleast_1d(np.asarray(L.control_plain_gamma_dynamic, float)),
+                         np.atleast_1d(np.asarray(L.control_plain_gamma_dynamic_err, float)))
+        vr = float(np.asarray(L.control_variance_ratio))
     return LargestScale("equilibrium" in res, int(L.realizations), float(L.steps) * float(L.dt), gd, gs,
-                        _ratio(gd, gs), dep)
+                        _ratio(gd, gs), dep, control, plain, math.nan if vr is None else vr)
 
 
 def _plain(P, H) -> PlainGrid | None:

@@ -61,13 +61,15 @@ class Run:
 
 def langevin_run(g, nmax, *, time, burn_in, realizations, seed, max_lag=None, dt=None,
                  fit_window=(0.0, 2.0), role="dynamics", integrator="etd", dealias="exact",
-                 equilibrium=None) -> Run:
+                 equilibrium=None, control=None, batch=1) -> Run:
     """A `validation.simulate` run. equilibrium: None (start from the SCE Gaussian state, then
     burn in), or the sampler that draws one exact equilibrium state per realization
     (``validation.sample``: a dict of its chains' burn_in, seed and mass; one chain per
-    realization, its final state; burn_in of the Langevin run must then be 0)."""
+    realization, its final state; burn_in of the Langevin run must then be 0). control: None, or
+    the control variate of one class (a dict of its class K and the companion's rate;
+    `validation.engine.control`)."""
     p = dict(time=float(time), burn_in=float(burn_in), realizations=int(realizations),
-             seed=int(seed), integrator=integrator, dealias=dealias, batch=1,
+             seed=int(seed), integrator=integrator, dealias=dealias, batch=int(batch),
              fit_window=tuple(float(x) for x in fit_window),
              max_lag=None if max_lag is None else float(max_lag), dt=dt)
     if equilibrium is not None:
@@ -75,6 +77,8 @@ def langevin_run(g, nmax, *, time, burn_in, realizations, seed, max_lag=None, dt
             raise ValueError("a run started from equilibrium states has no burn-in")
         p["equilibrium"] = tuple(sorted(dict(burn_in=int(equilibrium["burn_in"]), seed=int(equilibrium["seed"]),
                                              mass=str(equilibrium["mass"])).items()))
+    if control is not None:  # the rate rounded, so that a solver's round-off does not change the run
+        p["control"] = tuple(sorted(dict(K=int(control["K"]), rate=float(f"{float(control['rate']):.10g}")).items()))
     return Run("langevin", float(g), int(nmax), tuple(sorted(p.items())), role)
 
 
@@ -112,6 +116,8 @@ def resolved(run: Run) -> dict:
         spec["fit_window"] = list(p["fit_window"])
         if p.get("equilibrium") is not None:  # absent from the keys of runs that burn in
             spec["equilibrium"] = dict(p["equilibrium"])
+        if p.get("control") is not None:  # absent from the keys of runs without one
+            spec["control"] = dict(p["control"])
     elif run.kind in ("hmc", "sample"):
         spec = dict(g=run.g, nmax=run.nmax, **p)
     else:
@@ -202,11 +208,13 @@ def _drive_langevin(run, key, cache_dir, executor, board):
     initial = None
     if p.get("equilibrium") is not None:
         initial = equilibrium_states(run, executor, os.path.join(cache_dir, key + ".states.ckpt"))
+    ctl = dict(p.get("control") or ())
     res = simulate(run.g, run.nmax, dt=p["dt"], time=p["time"], realizations=p["realizations"],
                    seed=p["seed"], integrator=p["integrator"], dealias=p["dealias"],
                    batch=p["batch"], burn_in=p["burn_in"], max_lag=p["max_lag"],
                    fit_window=p["fit_window"], executor=executor, checkpoint=ck, initial=initial,
-                   progress=lambda units: board.set(key, units))
+                   progress=lambda units: board.set(key, units), control_class=ctl.get("K", 0),
+                   control_rate=ctl.get("rate"))
     save_arrays(os.path.join(cache_dir, key + ".npz"), flat_record(res))
     remove_checkpoint(ck)
     if initial is not None:

@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..api import EQUILIBRIUM_BURN_IN, coarse_dt  # the HMC burn-in behind every equilibrium start
+from ..api import EQUILIBRIUM_BURN_IN, coarse_dt, control_rate_default  # the HMC burn-in behind every equilibrium start
 from . import cache as RR
 from ..engine.integrators import tau_max
 from ..engine.lattice import gamma_sce
 
 __all__ = ["QUICK_G", "QUICK_NMAX", "FULL_G", "FULL_NMAX", "FIT_WINDOW", "MS_PER_UNIT", "EQUILIBRIUM_G",
-           "EQUILIBRIUM_REALIZATIONS", "EQUILIBRIUM_DURATION", "EQUILIBRIUM_BURN_IN", "PLAIN_GRID_G", "PLAIN_GRID_DT_DIVISOR", "plan",
+           "EQUILIBRIUM_REALIZATIONS", "EQUILIBRIUM_DURATION", "EQUILIBRIUM_BATCH", "EQUILIBRIUM_BURN_IN", "PLAIN_GRID_G", "PLAIN_GRID_DT_DIVISOR", "plan",
            "gamma_1", "equilibrium_dynamics", "plain_grid_run", "equilibrium_cost", "projected_cost"]
 
 QUICK_G = (0.05, 0.5, 5.0)
@@ -36,6 +36,9 @@ MS_PER_UNIT = {"langevin": 1.0, "hmc": 0.5}
 EQUILIBRIUM_G = 0.1
 EQUILIBRIUM_REALIZATIONS = 20
 EQUILIBRIUM_DURATION = 10.0
+#: the most realizations per chunk of an equilibrium run: a batch of 10 costs 0.37 ms per
+#: realization-step at n_max = 20 against 0.40–0.65 ms unbatched (one core, this machine)
+EQUILIBRIUM_BATCH = 10
 #: the paper's numerical method (forward Euler on the plain 41 × 41 grid, n_max = 20) is run at
 #: these g and its statics compared with the exact equilibrium
 PLAIN_GRID_G = (0.1,)
@@ -105,11 +108,16 @@ def equilibrium_dynamics(g, nmax, seed, dt, *, realizations=EQUILIBRIUM_REALIZAT
                          burn_in=EQUILIBRIUM_BURN_IN):
     """The dynamics run of g >= EQUILIBRIUM_G: R = `realizations` realizations from exact equilibrium
     states (HMC with SCSA masses, `burn_in` trajectories, seed + 2), no burn-in of the Langevin run,
-    duration T = `duration`/Γ_1 (`gamma_1`), lags up to T/2."""
+    duration T = `duration`/Γ_1 (`gamma_1`), lags up to T/2, chunks of min(EQUILIBRIUM_BATCH, ⌈R/2⌉)
+    realizations (two workers busy; batched steps cost less per realization), and the control variate of |n|² = 1
+    (`validation.engine.control`, companion rate `validation.api.control_rate_default`: the SCSA
+    lattice rate)."""
     T = duration / gamma_1(g, nmax)
     return RR.langevin_run(g, nmax, time=T, burn_in=0.0, realizations=realizations, seed=seed,
                            dt=dt, max_lag=T / 2.0, fit_window=FIT_WINDOW, role="dynamics",
-                           equilibrium=dict(burn_in=burn_in, seed=seed + 2, mass="scsa"))
+                           batch=min(EQUILIBRIUM_BATCH, -(-int(realizations) // 2)),
+                           equilibrium=dict(burn_in=burn_in, seed=seed + 2, mass="scsa"),
+                           control=dict(K=1, rate=control_rate_default(g, nmax, 1)))
 
 
 def plain_grid_run(g, nmax, seed):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import csv
+import math
 import os
 
 from . import cache as RR
@@ -83,13 +84,16 @@ def dynamics_table(results, names):
 def largest_table(results):
     """(header, rows) of table_largest.csv: per g the |n|² = 1 class against the exact Γ_stat."""
     hdr = ["g", "equilibrium_start", "realizations", "duration", "gamma_dyn", "gamma_dyn_err", "gamma_stat_hmc",
-           "gamma_stat_hmc_err", "ratio_dyn_stat", "ratio_dyn_stat_err", "dep2", "dep2_err"]
+           "gamma_stat_hmc_err", "ratio_dyn_stat", "ratio_dyn_stat_err", "dep2", "dep2_err", "control_variate",
+           "gamma_dyn_plain", "gamma_dyn_plain_err", "variance_ratio"]
     rows = []
     for gr in results:
         ls = gr.largest
         if ls is not None:
+            plain = (ls.plain_gamma_dyn.value[0], ls.plain_gamma_dyn.err[0]) if ls.control else (math.nan, math.nan)
             rows.append([gr.g, int(ls.equilibrium), ls.realizations, ls.duration]
-                        + [x for e in (ls.gamma_dyn, ls.gamma_stat, ls.ratio, ls.departure) for x in (e.value[0], e.err[0])])
+                        + [x for e in (ls.gamma_dyn, ls.gamma_stat, ls.ratio, ls.departure) for x in (e.value[0], e.err[0])]
+                        + [int(ls.control), *plain, ls.variance_ratio])
     return hdr, rows
 
 

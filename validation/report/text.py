@@ -261,8 +261,10 @@ def _largest_scale_section(results):
         if ls is None:
             continue
         q, d = ls.ratio, ls.departure
+        plain = (pm(ls.plain_gamma_dyn.value[0], ls.plain_gamma_dyn.err[0]) if ls.control else "–")
         rows.append([f"{gr.g:g}", "equilibrium" if ls.equilibrium else "SCE Gaussian + burn-in",
                      f"{ls.realizations} × {ls.duration:.3g}", pm(ls.gamma_dyn.value[0], ls.gamma_dyn.err[0]),
+                     plain, f"{ls.variance_ratio:.2g}" if ls.control else "–",
                      pm(ls.gamma_stat.value[0], ls.gamma_stat.err[0]), pm(q.value[0], q.err[0]),
                      pm(d.value[0], d.err[0])])
         qv, qe, dv, de = q.value[0], q.err[0], d.value[0], d.err[0]
@@ -290,7 +292,17 @@ def _largest_scale_section(results):
            f"independent exact equilibrium state (the final state of its own HMC chain after {EQUILIBRIUM_BURN_IN} "
            f"trajectories), no burn-in, duration {EQUILIBRIUM_DURATION:g}/Γ_1^SCE; the other g use the burn-in runs "
            "of § 2–4. R × T = realizations × measured duration.", "",
-           markdown_table(["g", "start", "R × T", "Γ_dyn", "Γ_stat (HMC)", "Γ_dyn/Γ_stat", "e²C(2/Γ_stat) − 1"], rows),
+           "The equilibrium runs measure |n|² = 1 with a control variate (`validation.engine.control`): beside "
+           "the field, each realization advances an Ornstein–Uhlenbeck companion y with the SCSA lattice rate, "
+           "driven by the same noise increments and started at the field's own initial values, whose "
+           "correlation given its start is known in closed form; C(t) is estimated as that of the field minus "
+           "that of the companion plus its exact expectation, which is unbiased whatever the companion's rate "
+           "and leaves only the variance of the difference (\"variance left\": var(P_ξ − P_y)/var(P_ξ) of the "
+           "pair sums at the lag nearest 1/Γ_stat, across realizations). \"Γ_dyn, no c.v.\" is the ordinary "
+           "estimate from the same recorded series (pooled over realizations, so it differs from § 4's per-"
+           "realization normalisation); the departure then uses the control-variate C.", "",
+           markdown_table(["g", "start", "R × T", "Γ_dyn", "Γ_dyn, no c.v.", "variance left", "Γ_stat (HMC)",
+                           "Γ_dyn/Γ_stat", "e²C(2/Γ_stat) − 1"], rows),
            "", "Per g: " + "; ".join(words) + "."]
     if costly:
         # realizations needed scale as (s.e./bar)²: measured where the equilibrium rule ran, else taken
