@@ -4,7 +4,9 @@ For each g (n_max = 20 by default): equilibrium initial states from the HMC samp
 (validation.engine.sampler, exact dealiasing), then Langevin runs from those states (no burn-in)
 at dt and dt/2 with the same seed:
 
-* |n|^2 = 1 at the default (statics) dt of the etd rule and at half of it, over a short time T1;
+* |n|^2 = 1 at the default (statics) dt of the etd rule and at half of it, over --steps1 steps at the
+  default dt, or with --decays X over X/Γ_1 (Γ_1 the SCE rate); --control measures it with the
+  control variate of validation.engine.control (much smaller errors at the same cost);
 * the largest class |n|^2 = 2 n_max^2 (the corner modes) at dt_top = the largest power of 2
   <= 0.1/Γ_top (Γ_top the SCE rate there; at the default dt its C(t) is not resolved, Γ_top dt
   of order 1 or more) and at dt_top/2, over 40/Γ_top.
@@ -14,7 +16,7 @@ change of Γ_dyn from dt/2 to dt with its error (the two runs treated as indepen
 stepping wall seconds; at the end the process's CPU time. Runs are short: the errors are stated, and at |n|^2 = 1 the run spans only part of
 1/Γ_1 at small g, so the fit there sees the initial part of C(t) only.
 usage: python benchmarks/dt_dynamics.py [--g 0.01 0.1 0.5] [--nmax 20] [--realizations 8]
-       [--steps1 4096] [--trajectories 100] [--workers 1]
+       [--steps1 4096 | --decays X] [--control] [--no-top] [--trajectories 100] [--workers 1]
 """
 import argparse
 import math
@@ -41,6 +43,9 @@ def equilibrium_states(g, nmax, R, trajectories, seed):
 
 
 def row(res, k2):
+    if res.control is not None and res.control.K == k2:
+        c = res.control
+        return (c.gamma_static, c.gamma_static_err, c.gamma_dynamic, c.gamma_dynamic_err, res.extra["chunk_step_seconds"])
     c = res.n2class
     i = int(np.searchsorted(c.labels, k2))
     return (c.gamma_static[i], c.gamma_static_err[i], c.gamma_dynamic[i], c.gamma_dynamic_err[i],
@@ -53,6 +58,9 @@ def main(argv=None):
     ap.add_argument("--nmax", type=int, default=20)
     ap.add_argument("--realizations", type=int, default=8)
     ap.add_argument("--steps1", type=int, default=4096, help="steps at the default dt of the |n|^2 = 1 runs")
+    ap.add_argument("--decays", type=float, default=None, help="|n|^2 = 1 runs of X/Γ_1 instead of --steps1 (lags up to half of it: X >= 6 covers the fit window)")
+    ap.add_argument("--control", action="store_true", help="|n|^2 = 1 with the control variate")
+    ap.add_argument("--no-top", action="store_true", help="skip the largest class")
     ap.add_argument("--trajectories", type=int, default=100, help="HMC trajectories per chain")
     ap.add_argument("--workers", type=int, default=1)
     a = ap.parse_args(argv)
@@ -70,10 +78,14 @@ def main(argv=None):
         gam_top = float(gamma_sce(g, n)[lat.n2 == top].mean())
         dt1 = build_spec(g, n).dt
         dt_top = pow2_below(0.1 / gam_top, strict=False)
-        for k2, dt, T in ((1, dt1, a.steps1 * dt1), (top, dt_top, 40.0 / gam_top)):
+        gam_1 = float(gamma_sce(g, n)[lat.n2 == 1].mean())
+        T1 = a.steps1 * dt1 if a.decays is None else a.decays / gam_1
+        cases = [(1, dt1, T1)] + ([] if a.no_top else [(top, dt_top, 40.0 / gam_top)])
+        for k2, dt, T in cases:
             rows = []
             for h in (dt, dt / 2):
-                res = simulate(g, n, dt=h, time=T, initial=init, seed=5, workers=a.workers)
+                res = simulate(g, n, dt=h, time=T, initial=init, seed=5, workers=a.workers,
+                               control_class=1 if (a.control and k2 == 1) else 0, max_lag=T / 2 if (k2 == 1 and a.decays) else None)
                 rows.append(row(res, k2))
             (d1, de1), (d2, de2) = rows[0][2:4], rows[1][2:4]
             rel = d1 / d2 - 1.0

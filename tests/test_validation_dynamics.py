@@ -148,6 +148,21 @@ def test_target_error_is_reached_at_the_estimated_cost():
     assert 0.5 < res.wall_seconds / (pilot_seconds + est["wall_seconds"]) < 2
 
 
+def test_target_error_with_the_control_variate_stops_on_its_errors():
+    """With control_class = target_class the target is judged on the control variate's Γ_dyn and
+    Γ_stat (their relative s.e. <= E when it stops), which needs fewer realizations than the plain
+    estimates' target, and the result is that of one run of all its realizations."""
+    args = dict(TARGET, target_error=0.08, control_class=1)
+    res = simulate(**args)
+    c, t = res.control, res.extra["target"]
+    rel = max(c.gamma_dynamic_err / c.gamma_dynamic, c.gamma_static_err / c.gamma_static)
+    assert res.converged and t["relative_error"] == rel <= 0.08
+    plain = simulate(**dict(TARGET, target_error=0.08))
+    assert res.realizations < plain.realizations
+    one = simulate(**dict(TARGET, realizations=res.realizations, control_class=1))
+    assert one.control.gamma_dynamic == c.gamma_dynamic and np.array_equal(one.control.C, c.C)
+
+
 def test_target_error_resumes(tmp_path):
     """Interrupted and resumed, a target_error run ends with the numbers of an uninterrupted one,
     which are those of one run of all its realizations (bit for bit; the per-mode C to rounding,

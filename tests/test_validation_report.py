@@ -337,6 +337,22 @@ def test_tiny_report_runs_table(tiny_report):
         assert r["key"] in md
 
 
+def test_runs_rows_of_every_kind():
+    """A sampler run (validation.sample) is described by its own parameters (chains, tuned ε), not
+    as a fixed-ε HMC run; the control variate of an equilibrium run is named in its role."""
+    TB = importlib.import_module("validation.report.tables")
+    RRm = importlib.import_module("validation.report.cache")
+    runs = [RRm.sample_run(0.1, 8, trajectories=50, burn_in=10, chains=3, seed=1),
+            RRm.hmc_run(0.1, 8, trajectories=50, burn_in=10, realizations=2, seed=1),
+            RRm.langevin_run(0.5, 4, time=1.0, burn_in=0.0, realizations=2, seed=1,
+                             equilibrium=dict(burn_in=5, seed=2, mass="scsa"), control=dict(K=1, rate=1.0))]
+    got = {RRm.run_key(r): (None, dict(resolved=RRm.resolved(r), wall_seconds=1.0, version="v")) for r in runs}
+    rows = TB.runs_rows(runs, got)
+    assert rows[0][4] == "HMC scsa mass, tuned" and rows[0][8] == 3 and rows[0][7] == "50 (+10 traj.)"
+    assert rows[1][4] == "HMC L=8" and rows[1][8] == 2
+    assert rows[2][1] == "dynamics, from equilibrium, control variate |n|² = 1"
+
+
 def test_cached_rerun_runs_nothing_and_is_identical(tiny_report, monkeypatch):
     before = {nm: open(os.path.join(tiny_report, nm)).read()
               for nm in ("table_statics.csv", "table_dynamics.csv", "runs.csv", "report.md")}

@@ -24,7 +24,8 @@ that is small when ξ and y stay close, i.e. where the class is nearly linear wi
 g = 0.1, n_max = 20, |n|² = 1 with Γ_c the SCSA rate, corr(ξ, y) = 0.994 and the variance of
 C(0.7/Γ) across realizations falls 25-fold. The normalised ρ(m) = C(m)/C(0), Γ_stat = 1/(2 C(0))
 and Γ_dyn (the fit of ln ρ, `validation.engine.measure.fit_gamma`) carry jackknife errors over
-realizations; the plain estimate ΣP_ξ/(R(N − m)) from the same series is kept beside it.
+realizations; the plain estimate ΣP_ξ/(R(N − m)) from the same series is kept beside it
+(docs/numerics.md, "Control variate for the slowest modes").
 """
 from __future__ import annotations
 

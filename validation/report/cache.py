@@ -142,7 +142,8 @@ def work_units(run: Run) -> float:
         return float(s["total_steps"] * s["realizations"])
     if run.kind == "sample":  # trajectories (L is tuned, not known before the run)
         return float((s["trajectories"] + s["burn_in"]) * s["chains"])
-    return float((s["trajectories"] + s["burn_in"]) * (s["nleap"] + 1.5) * s["realizations"])
+    # a trajectory costs nleap force evaluations (its last one also returns the energy: validation.engine.sampler)
+    return float((s["trajectories"] + s["burn_in"]) * s["nleap"] * s["realizations"])
 
 
 # ------------------------------------------------------------------------------------------
@@ -228,7 +229,7 @@ def _drive_hmc(run, key, cache_dir, executor, board, segment=sampler.SEGMENT, st
     """Drive the R chains of an HMC run to the end (checkpointing each segment) and save the
     result; ``stop_after`` (testing aid) stops, as if interrupted, after that many segments."""
     spec = resolved(run)
-    per_traj = spec["nleap"] + 1.5
+    per_traj = spec["nleap"]
     t0 = time.perf_counter()
     out = sampler.run_chains(spec, executor, checkpoint=os.path.join(cache_dir, key + ".ckpt"),
                              on_progress=lambda sts: board.set(key, sum(s["step"] for s in sts) * per_traj),

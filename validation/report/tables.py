@@ -31,11 +31,18 @@ def runs_rows(plan_runs, results_by_key):
         if r.kind == "langevin":
             method, dt, steps = (sp["integrator"] + "/" + sp["operator"], f"{sp['dt']:.4g}",
                                  f"{sp['steps']} (+{sp['burn_in_steps']})")
-        else:
+        elif r.kind == "sample":  # validation.sample: ε and L tuned in the burn-in
+            method, dt, steps = (f"HMC {sp['mass']} mass, tuned", "ε tuned",
+                                 f"{sp['trajectories']} (+{sp['burn_in']} traj.)")
+        elif r.kind == "hmc":
             method, dt, steps = (f"HMC L={sp['nleap']}", f"ε={sp['eps']:g}",
                                  f"{sp['trajectories']}×{sp['nleap']} (+{sp['burn_in']} traj.)")
-        role = r.role + (", from equilibrium" if "equilibrium" in sp else "")
-        rows.append([r.kind, role, f"{r.g:g}", r.nmax, method, sp["dealias"], dt, steps, sp["realizations"],
+        else:
+            raise ValueError(f"unknown run kind {r.kind!r}")
+        role = (r.role + (", from equilibrium" if "equilibrium" in sp else "")
+                + (f", control variate |n|² = {dict(sp['control'])['K']}" if "control" in sp else ""))
+        rows.append([r.kind, role, f"{r.g:g}", r.nmax, method, sp["dealias"], dt, steps,
+                     sp["chains"] if r.kind == "sample" else sp["realizations"],
                      sp["seed"], float(meta["wall_seconds"]), meta["version"], k])
     return rows
 
