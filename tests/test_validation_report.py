@@ -592,7 +592,7 @@ def test_tiny_report_largest_scale_section(tiny_report):
         if se > 0.10:
             assert f"g = {g:g}: not resolved" in md
             if int(r["equilibrium_start"]):
-                n = int(r["realizations"]) * (se / 0.10) ** 2
+                n = max(8, int(r["realizations"]) * (se / 0.10) ** 2)  # at least 8 for a reliable error
                 cost = PL.equilibrium_cost(g, 4) * n / PL.EQUILIBRIUM_REALIZATIONS / 3600
                 assert f"g = {g:g} (s.e. {se:.2g}) needs about {math.ceil(n)} equilibrium realizations, " \
                        f"{cost:.2g} core-hours" in md

@@ -10,11 +10,14 @@ import time
 import numpy as np
 
 from .analysis import QI_MAX_GDT, correlation_g, favour
-from .plan import (EQUILIBRIUM_BURN_IN, EQUILIBRIUM_DURATION, EQUILIBRIUM_REALIZATIONS, FIT_WINDOW, MS_PER_UNIT, PLAIN_GRID_DT_DIVISOR,
+from .plan import (EQUILIBRIUM_BURN_IN, EQUILIBRIUM_G, EQUILIBRIUM_DURATION, EQUILIBRIUM_REALIZATIONS, FIT_WINDOW, MS_PER_UNIT, PLAIN_GRID_DT_DIVISOR,
                    equilibrium_cost)
 
 #: the standard error of Γ_dyn/Γ_stat at |n|² = 1 at which the largest scale counts as resolved
 RESOLVED_ERR = 0.10
+#: the fewest realizations the report recommends for a run: a jackknife error from R realizations is
+#: itself uncertain by ~1/sqrt(2(R − 1)), 27 % at R = 8
+MIN_REALIZATIONS = 8
 
 __all__ = ["pm", "over_under", "markdown_table", "report_text"]
 
@@ -306,8 +309,10 @@ def _largest_scale_section(results):
            "", "Per g: " + "; ".join(words) + "."]
     if costly:
         # realizations needed scale as (s.e./bar)²: measured where the equilibrium rule ran, else taken
-        # from the nearest g that ran it (the error per realization changes slowly with g)
-        ran = [(gr.g, gr.largest.realizations * (gr.largest.ratio.err[0] / RESOLVED_ERR) ** 2) for gr in results
+        # from the nearest g that ran it (the error per realization changes slowly with g); never
+        # fewer than MIN_REALIZATIONS
+        ran = [(gr.g, max(MIN_REALIZATIONS, gr.largest.realizations * (gr.largest.ratio.err[0] / RESOLVED_ERR) ** 2))
+               for gr in results
                if gr.largest is not None and gr.largest.equilibrium and np.isfinite(gr.largest.ratio.err[0])]
         rate = (f" ({per_step * 1e3:.2g} ms per realization-step measured in this report's equilibrium runs)"
                 if np.isfinite(per_step) else "")
@@ -326,11 +331,14 @@ def _largest_scale_section(results):
             else:
                 parts.append(f"g = {g:g} (s.e. {e:.2g}): the equilibrium rule costs {c / 3600:.2g} core-hours per "
                              f"{EQUILIBRIUM_REALIZATIONS} realizations")
-        out += ["", f"Not resolved within this report's budget (s.e. > {RESOLVED_ERR:g}): " + "; ".join(parts)
+        out += ["", f"Not resolved within this report's budget (s.e. > {RESOLVED_ERR:g}; realizations needed = "
+                f"R (s.e./{RESOLVED_ERR:g})², at least {MIN_REALIZATIONS} for a reliable error): " + "; ".join(parts)
                 + f", at {MS_PER_UNIT['langevin']:g} ms per realization-step" + rate
                 + f". Run them on a cluster with `python -m validation report --out DIR --equilibrium-from "
-                f"{min(g for g, _, _ in costly):g} --equilibrium-realizations N --scheduler ADDRESS` (the other "
-                "cached runs are reused)."]
+                f"{min(g for g, _, _ in costly):g} --scheduler ADDRESS`: {EQUILIBRIUM_REALIZATIONS} realizations each, "
+                f"{sum(c for _, _, c in costly) / 3600:.2g} core-hours in all, and the other cached runs are reused "
+                "(`--equilibrium-realizations N` changes N for every equilibrium run, so it reruns those of "
+                f"g >= {min((gr.g for gr in results if gr.largest is not None and gr.largest.equilibrium), default=EQUILIBRIUM_G):g} too)."]
     return out + [""]
 
 
