@@ -269,7 +269,7 @@ def _largest_scale_section(results):
                      f"{ls.realizations} × {ls.duration:.3g}", pm(ls.gamma_dyn.value[0], ls.gamma_dyn.err[0]),
                      plain, f"{ls.variance_ratio:.2g}" if ls.control else "–",
                      pm(ls.gamma_stat.value[0], ls.gamma_stat.err[0]), pm(q.value[0], q.err[0]),
-                     pm(d.value[0], d.err[0])])
+                     pm(d.value[0], d.err[0]) if np.isfinite(d.value[0]) else "– (lags < 2/Γ_stat)"])
         qv, qe, dv, de = q.value[0], q.err[0], d.value[0], d.err[0]
         if not (qe <= RESOLVED_ERR):
             core_s = equilibrium_cost(gr.g, gr.nmax)
