@@ -20,19 +20,19 @@ def test_pair_sums_equal_the_direct_sum():
     np.testing.assert_allclose(CV.pair_sums(x, L), direct, rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("burn", [0, 5])
-def test_expected_pair_sums_equal_the_covariance_summed_directly(burn):
+@pytest.mark.parametrize("burn, x", [(0, -np.log(0.93)), (5, -np.log(0.93)), (0, 800.0)])  # x = 800: a = 0 in float64
+def test_expected_pair_sums_equal_the_covariance_summed_directly(burn, x):
     # y_k = a^k y0 + sum_{l<k} a^{k-1-l} s w_l  =>  E[y_i y_j* | y0] = a^{i+j} |y0|^2 + s^2 sum_{l<min} a^{i+j-2-2l}
-    a, s, every, N, L = 0.93, 0.37, 3, 12, 7
+    a, s, every, N, L = np.exp(-x), 0.37, 3, 12, 7
     y0sq = np.array([[0.4, 2.5]])
-    v = np.full(2, s * s / (1 - a * a))
+    v = np.full(2, s * s / -np.expm1(-2 * x))
 
     def cov(i, j, y0):
         return a ** (i + j) * y0 + s * s * sum(a ** (i + j - 2 - 2 * l) for l in range(min(i, j)))
 
     k = [burn + j * every for j in range(N)]
     want = np.array([[sum(cov(k[j + m], k[j], y0) for j in range(N - m)) for y0 in y0sq[0]] for m in range(L + 1)])
-    got = CV.expected_pair_sums(y0sq, a, v, every, burn, N, L)[0]
+    got = CV.expected_pair_sums(y0sq, x, v, every, burn, N, L)[0]
     np.testing.assert_allclose(got, want, rtol=1e-12)
 
 

@@ -80,8 +80,10 @@ CLI_VALUES = {
     "--integrator": ([None, "etd", "euler"], ["rk4"]),
     "--dealias": ([None, "exact", "aliased"], ["none"]),
     "--operator": ([None, None, None, None, "sce", "bare"], ["x"]),
+    "--control-rate": ([None, None, None, None, None, "1.0", "0.3"], ["0", "1e-300", "-1"] + NASTY),
+    "--target-class": ([None, None, None, None, "1", "2"], ["3", "0", "1.5"] + NASTY),
 }
-FLAGS = ["--linear", "--json", "--richardson"]
+FLAGS = ["--linear", "--json", "--richardson", "--control"]
 
 
 def _run_main(argv):
@@ -114,6 +116,8 @@ def _check_summary(s, linear, richardson=False):
         assert richardson or row["gamma_static"] > 0, row
         for k, v in row.items():
             assert v is None or isinstance(v, (int, float)) and math.isfinite(v), (k, v)
+    for k, v in s.get("control", {}).items():  # the control variate's block: strict JSON numbers
+        assert v is None or isinstance(v, (int, float)) and math.isfinite(v), (k, v)
     if linear and s["integrator"] == "etd" and not richardson:  # Gamma_stat = g|n|^4 per class: a loose bound (P(miss) ~ 1e-6 for 2 modes)
         for row in s["classes"]:
             ratio = row["gamma_static"] / (s["g"] * row["n2"] ** 2)
@@ -129,6 +133,9 @@ def _check_outcome(rc, out, err, argv):
             lines = out.splitlines()
             assert lines[0].startswith("g=") and len(lines) >= 3
             for line in lines[2:]:
+                if line.startswith("control variate, class"):  # its own line (the control variate)
+                    assert math.isfinite(float(line.split("gamma_static ")[1].split()[0])), line
+                    continue
                 assert math.isfinite(float(line.split()[1])), line  # gamma_static
         return
     assert out == "" and err.count("\n") == 1 and err.endswith("\n"), (rc, err)
@@ -190,6 +197,8 @@ API_VALUES = {
     "dealias": (["exact", "aliased"], ["none", None]),
     "linear": ([False, False, True], []),
     "operator": ([None, None, None, "bare", "sce"], ["x", 1]),
+    "control_class": ([0, 0, 0, 1, 2], [3, -1, 1.5, "1", 10**9] + HOSTILE),
+    "control_rate": ([None, None, None, 2.0], [0, -1, 1e-300] + HOSTILE),
     "fit_window": ([(0.0, 2.0), (0.5, 1.0), [0, 3]],  # simulate's only
                    [(1, 0), (0, 0), (-1, 1), (0, math.inf), (math.nan, 1), "ab", (0, 1, 2), None, 5]),
 }

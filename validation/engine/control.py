@@ -67,29 +67,30 @@ def pair_sums(x, L: int) -> np.ndarray:
     return np.fft.ifft(X * np.conj(X), axis=1).real[:, :L + 1]
 
 
-def expected_pair_sums(y0sq, a: float, v, every: int, burn: int, N: int, L: int) -> np.ndarray:
-    """E[P_y(m) | y_0] for m = 0 .. L (module docstring): with A = a^every,
+def expected_pair_sums(y0sq, x: float, v, every: int, burn: int, N: int, L: int) -> np.ndarray:
+    """E[P_y(m) | y_0] for m = 0 .. L (module docstring), x = Γ_c dt (a = e^{-x}; in logs, so that
+    a = 0 in float64 is exact too): with A = a^every,
     A^m [(N − m) v + (|y_0|² − v) a^{2 burn} Σ_{j < N−m} A^{2j}]. y0sq (B, M), v (M,): (B, L+1, M)."""
     m = np.arange(L + 1, dtype=float)
-    lnA = every * np.log(a)
+    lnA = -every * float(x)
     n = N - m
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         geo = np.where(lnA < 0, np.expm1(2.0 * n * lnA) / np.expm1(2.0 * lnA), n)  # Σ_{j<n} A^{2j}
     Am = np.exp(m * lnA)
     d = (np.asarray(y0sq, float) - v)[:, None, :]
-    return Am[None, :, None] * (n[None, :, None] * v + d * np.exp(2.0 * burn * np.log(a)) * geo[None, :, None])
+    return Am[None, :, None] * (n[None, :, None] * v + d * np.exp(-2.0 * burn * float(x)) * geo[None, :, None])
 
 
-def finalize(state: dict, weights, a: float, v, every: int, burn: int, L: int) -> dict:
+def finalize(state: dict, weights, x: float, v, every: int, burn: int, L: int) -> dict:
     """Per-realization class-weighted (B, L+1) arrays P_ξ, P_y, E_y and the pair counts N − m of
-    a chunk's recorded series (state keys ctl_h, ctl_ys, ctl_y0)."""
+    a chunk's recorded series (state keys ctl_h, ctl_ys, ctl_y0); x = Γ_c dt."""
     h, ys = state["ctl_h"], state["ctl_ys"]
     N = h.shape[1]
     L = min(L, N - 1)
     w = np.asarray(weights, float)
     Ph = pair_sums(h, L) @ w
     Py = pair_sums(ys, L) @ w
-    Ey = expected_pair_sums(np.abs(state["ctl_y0"]) ** 2, a, v, every, burn, N, L) @ w
+    Ey = expected_pair_sums(np.abs(state["ctl_y0"]) ** 2, x, v, every, burn, N, L) @ w
     return dict(Ph=Ph, Py=Py, Ey=Ey, npairs=(N - np.arange(L + 1)).astype(float))
 
 

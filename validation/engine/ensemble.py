@@ -247,8 +247,9 @@ def finalize_chunk(spec, state: dict) -> dict:
                step_seconds=state["step_seconds"])
     ctl = control_setup(spec)
     if ctl is not None:
-        _, wts, a, _, v = ctl
-        out["control"] = CV.finalize(state, wts, a, v, spec.control_every, spec.burn_in_steps, spec.control_lags)
+        _, wts, _, _, v = ctl
+        out["control"] = CV.finalize(state, wts, spec.control_rate * spec.dt, v, spec.control_every,
+                                     spec.burn_in_steps, spec.control_lags)
     return out
 
 
