@@ -70,8 +70,9 @@ def add_simulate_arguments(p: argparse.ArgumentParser):
                    help="the |n|^2 class of --target-error (default 1)")
     p.add_argument("--control", action="store_true",
                    help="also measure the class --target-class with a control variate: a companion Ornstein-Uhlenbeck "
-                        "process driven by the same noise, whose correlation is known exactly (unbiased; at |n|^2 = 1 "
-                        "it cuts the variance of C(t) ~10-30 fold); --target-error then uses its errors")
+                        "process driven by the same noise, whose correlation is known exactly (unbiased; at |n|^2 = 1, "
+                        "n_max = 20 it leaves 11 %% of the variance at g = 0.1, 0.03 %% at g = 5); --target-error then "
+                        "uses its errors")
     p.add_argument("--control-rate", type=float, default=None, metavar="RATE",
                    help="the companion's rate (default: the screened lattice theory's Γ of the class; g K2^2 with --linear)")
     p.add_argument("--out", default=None, help="write FILE.npz, or FILE.h5 with h5py (parameters, seed, version, statistics, C(t)); "
