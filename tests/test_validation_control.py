@@ -68,6 +68,14 @@ def test_companion_is_the_field_where_both_are_the_same_process(kw):
     assert res.control.variance_ratio < 1e-18
 
 
+def test_companion_on_the_strict_array_api():
+    """The companion's engine path through array_api_strict (the standard and nothing else): the
+    same-process check P_xi == P_y of the linear model at the mode's own rate."""
+    for part in _pair_sums(g=0.5, nmax=3, linear=True, time=0.5, realizations=2, seed=3, control_class=1,
+                           control_rate=0.5, backend="array_api_strict"):
+        np.testing.assert_allclose(part["Ph"], part["Py"], rtol=1e-10, atol=1e-12 * float(part["Ph"][:, 0].max()))
+
+
 def test_control_variate_is_unbiased_within_its_errors():
     """Linear model, companion at 1.25 x the mode's rate (so y != xi): the estimate of ρ(t) at the lags
     agrees with the exact e^{-g K^2 t} within its jackknife errors (|z| < 4 at every lag), and Γ_stat

@@ -72,7 +72,7 @@ from .engine.ensemble import run_ensemble
 from .engine.integrators import C_ETD, INTEGRATORS, paper_duration, pow2_below, tau_max
 from .engine.lattice import CompactLattice, gamma_sce
 from .engine.control import MAX_SERIES as CONTROL_MAX_SERIES, SAMPLES_PER_DECAY as CONTROL_SAMPLES_PER_DECAY
-from .engine.control import ControlStatistics, estimate as control_estimate
+from .engine.control import ControlStatistics, class_entries, estimate as control_estimate
 from .engine.measure import Statistics, levels_for, summarize
 from .engine.model import DEALIAS, grid_size
 from .engine.runner import spec_hash
@@ -413,8 +413,9 @@ def _control(g, nmax, linear, dt, steps, max_lag_steps, K, rate) -> dict:
         if rate is not None:
             _bad("control_rate needs control_class")
         return {}
-    lat = CompactLattice(nmax)
-    if K not in set(np.asarray(lat.classes).tolist()):
+    try:
+        class_entries(CompactLattice(nmax), K)
+    except ValueError:
         _bad(f"control_class must be a |n|^2 class of the lattice (n_x^2 + n_y^2 with |n_x|, |n_y| <= {nmax}), got {K}")
     rate = control_rate_default(g, nmax, K, linear) if rate is None else _positive("control_rate", rate)
     if rate * dt < 2.0**-52:
@@ -482,9 +483,8 @@ def _result(spec: SimulationSpec, data: dict, fit_window) -> SimulationResult:
     elapsed = data["elapsed"]
     control = None
     if "ctl_Ph" in data:
-        control = control_estimate(spec.control_class, spec.control_rate,
-                                   [dict(Ph=data["ctl_Ph"], Py=data["ctl_Py"], Ey=data["ctl_Ey"], npairs=data["ctl_npairs"])],
-                                   spec.dt * spec.control_every, tuple(fit_window))
+        control = control_estimate(spec.control_class, spec.control_rate, data["ctl_Ph"], data["ctl_Py"],
+                                   data["ctl_Ey"], data["ctl_npairs"], spec.dt * spec.control_every, tuple(fit_window))
     return SimulationResult(
         g=spec.g, nmax=spec.nmax, dt=spec.dt, steps=spec.steps, burn_in_steps=spec.burn_in_steps,
         realizations=R, seed=spec.seed, integrator=spec.integrator, dealias=spec.dealias,

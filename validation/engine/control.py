@@ -137,17 +137,12 @@ def _estimates(Q, lags, window):
     return rho, rho_err, float(gs[0]), float(gse[0]), float(gd), float(gde)
 
 
-def estimate(K, rate, parts, dt_series: float, window) -> ControlStatistics:
-    """ControlStatistics from the `finalize` dicts of the chunks (realization order)."""
-    L = min(p["Ph"].shape[1] for p in parts) - 1
-    Ph = np.concatenate([p["Ph"][:, :L + 1] for p in parts])
-    Py = np.concatenate([p["Py"][:, :L + 1] for p in parts])
-    Ey = np.concatenate([p["Ey"][:, :L + 1] for p in parts])
-    npairs = parts[0]["npairs"][:L + 1]
-    lags = np.arange(L + 1) * dt_series
+def estimate(K, rate, Ph, Py, Ey, npairs, dt_series: float, window) -> ControlStatistics:
+    """ControlStatistics from the per-realization `finalize` arrays of a run (realizations in order)."""
+    lags = np.arange(Ph.shape[1]) * dt_series
     rho, rho_err, gs, gse, gd, gde = _estimates((Ph - Py + Ey) / npairs, lags, window)
     prho, _, pgs, pgse, pgd, pgde = _estimates(Ph / npairs, lags, window)
-    m = int(np.clip(np.rint(1.0 / (gs * dt_series)), 0, L)) if np.isfinite(gs) and gs > 0 else 0
+    m = int(np.clip(np.rint(1.0 / (gs * dt_series)), 0, Ph.shape[1] - 1)) if np.isfinite(gs) and gs > 0 else 0
     with np.errstate(invalid="ignore", divide="ignore"):
         vr = float(np.var(Ph[:, m] - Py[:, m]) / np.var(Ph[:, m])) if Ph.shape[0] > 1 else float("nan")
     return ControlStatistics(int(K), float(rate), lags, rho, rho_err, gs, gse, gd, gde, prho, pgs, pgse,

@@ -175,17 +175,15 @@ class _Companion:
 
     def __init__(self, spec, state, backend):
         idx, _, self.a, amp, _ = control_setup(spec)
-        xp = self.xp = backend.xp
-        self.backend, self.every, self.burn = backend, spec.control_every, spec.burn_in_steps
+        self.xp, self.backend, self.every, self.burn = backend.xp, backend, spec.control_every, spec.burn_in_steps
         self.idx, self.amp = backend.asarray(idx), backend.asarray(amp.astype(complex))
         self.y = backend.asarray(state["ctl_y"].copy())
         self.hs, self.ys = [], []
-        del xp
 
     def noise(self, w):
-        """The increments s w of the class's entries (B, M); taken before the step scales w."""
-        B = w.shape[0]
-        return self.xp.take(self.xp.reshape(w, (B, -1)), self.idx, axis=1) * self.amp
+        """The increments s w of the class's entries for a block of unit noise w (block, B, ...):
+        (block, B, M); taken once per block, before the steps scale w in place."""
+        return self.xp.take(self.xp.reshape(w, (w.shape[0], w.shape[1], -1)), self.idx, axis=2) * self.amp
 
     def advance(self, inc, xi, step):
         self.y = self.a * self.y + inc
@@ -210,12 +208,12 @@ def _loop(spec, lat, stepper, rngs, xi, mt, step, end, bound, backend, ctl=None)
     while step < end:
         nb = min(NOISE_BLOCK, end - step)
         w = unit_noise_batch(rngs, lat, NOISE_BLOCK, None if on_host else backend)  # a full block: resumable
+        inc = None if ctl is None else ctl.noise(w)
         for k in range(nb):
-            inc = None if ctl is None else ctl.noise(w[k, ...])
             stepper.step(xi, w[k, ...])
             step += 1
             if ctl is not None:
-                ctl.advance(inc, xi, step)
+                ctl.advance(inc[k, ...], xi, step)
             if step > burn and (step - burn) % every == 0:
                 mt.add(flat if on_host else xp.reshape(xi, (B, -1)))
         bad = (not bool(xp.all(xp.isfinite(xi)))) or bool(xp.any(xp.abs(xi) ** 2 > bound))

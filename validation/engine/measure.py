@@ -221,7 +221,8 @@ def initial_rate(dts, C):
 
 
 def jackknife(per_real, func):
-    """Estimate func(mean) and its jackknife standard error over the leading (realization) axis."""
+    """(func of the mean over axis 0, its jackknife standard error): the leave-one-out means of
+    per_real's rows, one row per independent sample (a realization or a chain)."""
     R = per_real.shape[0]
     tot = per_real.sum(0)
     est = func(tot / R)

@@ -287,8 +287,8 @@ def _largest(L, lang_meta, H) -> LargestScale | None:
     if control:  # the control variate's estimates (validation.engine.control)
         gd = Estimate(np.atleast_1d(np.asarray(L.control_gamma_dynamic, float)),
                       np.atleast_1d(np.asarray(L.control_gamma_dynamic_err, float)))
-        t, Cs, Ces = (np.asarray(x, float)[:, None] for x in (L.control_lags, L.control_C, L.control_C_err))
-        t = t[:, 0]
+        t = np.asarray(L.control_lags, float)
+        Cs, Ces = (np.asarray(x, float)[:, None] for x in (L.control_C, L.control_C_err))
     else:
         gd = _est(L, "class_gamma_dynamic", slice(j, j + 1))
         t = np.asarray(L.lags, float)
