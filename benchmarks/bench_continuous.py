@@ -19,10 +19,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 def main(repeats=21):
     t0 = time.perf_counter()
-    from sce.continuous import _float_arrays, _float_branch, solve_continuous, solve_continuous_mp
+    from sce.continuous import solve_continuous, solve_continuous_mp
+    from sce.trajectory import float_arrays, float_branch
 
-    _float_branch.cache_clear()
-    _float_arrays.cache_clear()
+    float_branch.cache_clear()
+    float_arrays.cache_clear()
     t1 = time.perf_counter()
     solve_continuous(0.1, 20)
     cold = time.perf_counter() - t1

@@ -9,7 +9,7 @@ and at the first power of 2 n_max whose memory estimate the solver refuses; the 
 Every solve must converge to its stated tolerance or raise ``sce.ConvergenceError`` carrying its
 residual; a solve the memory check refuses before it starts is listed as "refused".  For n_max = ∞
 the column γ is g itself.  Prints one row per solve, then per theory the worst residual relative to
-its tolerance and the slowest solve.  ``tests/test_sce_sweep.py`` (slow) runs the SCE sweep.
+its tolerance and the slowest solve.  ``tests/sce/test_sce_sweep.py`` (slow) runs the SCE sweep.
 
     python benchmarks/sweep_solvers.py                  # the SCE sweep (lattice up to n_max = 256)
     python benchmarks/sweep_solvers.py --lattice-max 64

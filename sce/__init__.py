@@ -10,9 +10,11 @@ from .continuous import ContinuousSolution, solve_continuous, solve_continuous_m
 from .kernel import first_order_sum, first_order_sum_integral, get_lattice
 from .lattice import LatticeSolution, solve_lattice
 from .analysis import fit_cubic_quartic, heuristic_A, regime
+from . import theories  # the registry: sce.theories.get("scsa"), sce.theories.register(...)
+from .theories import Theory
 
 __all__ = [
     "__version__", "ConvergenceError", "ContinuousSolution", "solve_continuous", "solve_continuous_mp",
     "LatticeSolution", "solve_lattice", "first_order_sum", "first_order_sum_integral", "get_lattice",
-    "fit_cubic_quartic", "heuristic_A", "regime",
+    "fit_cubic_quartic", "heuristic_A", "regime", "Theory",
 ]

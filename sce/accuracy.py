@@ -42,13 +42,16 @@ import json
 import math
 from importlib import resources
 
+from . import theories as _theories
+
 __all__ = ["DATA_FILE", "THEORIES", "AccuracyData", "load_data", "measured_accuracy", "overestimate",
            "percent_pm", "accuracy_lines"]
 
 #: the shipped data file, inside the package ``sce.data``
 DATA_FILE = "measured_accuracy.json"
-#: the theories the data may hold, in the order they are reported
-THEORIES = ("SCE", "SCSA")
+#: the labels of the theories of ``sce.theories`` at import (the data's ``theory`` field), in the order
+#: they are reported; ``measured_accuracy`` reads the registry itself, so a theory registered later is known
+THEORIES = _theories.labels()
 
 
 #: the interpolation rule in one sentence (the JSON's ``rule``)
@@ -133,12 +136,13 @@ def _not_measured(theory, n, reason):
             "how": None, "text": f"not measured: {theory} at shell {n} ({reason})"}
 
 
-def measured_accuracy(g, nmax, theories=THEORIES, *, shells=None, lattice="box", data=None) -> dict:
+def measured_accuracy(g, nmax, theories=None, *, shells=None, lattice="box", data=None) -> dict:
     """The measured accuracy of each theory at coupling g and cut-off n_max (module docstring).
 
     shells : the shells n reported (default 1..n_max where measured, none where not).
     lattice : "box" (the data's lattice), "disk" or None (a continuous-only solve): not measured.
     data : an `AccuracyData` (default: the shipped file, `load_data`).
+    theories : labels or names of ``sce.theories`` (default: every registered one); the result is keyed by label.
 
     Returns a strict-JSON-ready dict: ``g``, ``nmax``, ``rule``, ``data`` (the data file's
     header: its sources, date and version) and ``theories``: per theory ``measured`` (bool: some shell measured), ``reason`` (why
@@ -155,9 +159,12 @@ def measured_accuracy(g, nmax, theories=THEORIES, *, shells=None, lattice="box",
         raise ValueError(f"n_max must be an integer >= 1 or inf, got {nmax!r}")
     if lattice not in ("box", "disk", None):
         raise ValueError(f"lattice must be 'box', 'disk' or None, got {lattice!r}")
-    bad = [t for t in theories if t not in THEORIES]
+    known = _theories.labels()
+    theories = known if theories is None else tuple(theories)
+    bad = [t for t in theories if t not in known and t not in _theories.names()]
     if bad:
-        raise ValueError(f"theories must be among {THEORIES}, got {bad}")
+        raise ValueError(f"theories must be among {known}, got {bad}")
+    theories = [_theories.get(t).label for t in theories]
     out = {"g": g, "nmax": "inf" if math.isinf(nmax) else int(nmax), "rule": RULE,
            "data": data.header, "theories": {}}
     for t in theories:
@@ -169,6 +176,8 @@ def _theory(data, theory, g, nmax, shells, lattice):
     reason, used, nm_used = None, [], []  # used: ((n_max, g), weight) of the rule
     if math.isinf(nmax):
         reason = "n_max = ∞: a continuous-only solve; the data are shell values on finite lattices"
+    elif theory not in data.points:
+        reason = "no exact data for this theory"
     else:
         nm_used, reason = _bracket(data.nmax_values(theory), nmax, "n_max")
         for nm, wn in nm_used or ():

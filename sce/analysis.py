@@ -4,7 +4,8 @@ r"""Analysis of a solved Γ: the C n³ + A n⁴ fit, the crossover, the heuristi
   *relative* least squares (each point weighted by 1/Γ_n, so the n ~ 1 modes, where Γ is
   small, count as much as the n ~ n_max ones).
 * :func:`fit_integers` — the same fit over every integer n = 1..N at a cost independent of N.
-* :func:`crossover` — eq:crossover def, n_c = |C/A|.
+* :func:`crossover` — eq:crossover def, n_c = |C/A|; :func:`crossover_note` — whether a fit has a
+  crossover on the lattice (A > 0, n_c <= n_max), in words.
 * :func:`heuristic_A` — eq:A heuristic, A ≈ g − 3C/(4 n_max), and its n_c.
 * :func:`regime` — the paper's thresholds: linear for g >= 1, nonlinear for g <= 2/n_max.
 """
@@ -17,7 +18,7 @@ import numpy as np
 
 from .checks import check_g, check_nmax
 
-__all__ = ["Fit", "fit_cubic_quartic", "fit_integers", "crossover", "heuristic_A", "regime", "REGIMES", "EXACT_FIT_MAX"]
+__all__ = ["Fit", "fit_cubic_quartic", "fit_integers", "crossover", "crossover_note", "heuristic_A", "regime", "REGIMES", "EXACT_FIT_MAX"]
 
 REGIMES = ("linear", "intermediate", "nonlinear")
 #: ``fit_integers`` sums over every integer up to this N, and by Euler–Maclaurin beyond
@@ -51,6 +52,24 @@ class Fit:
 def crossover(C, A):
     """n_c = |C/A| (eq:crossover def); ``inf`` when A = 0."""
     return math.inf if A == 0 else abs(C / A)
+
+
+def crossover_note(C, A, nmax=math.inf):
+    """(n_c, text) of a fit Γ_n ≈ C n³ + A n⁴: n_c = |C/A| (eq:crossover def) only for A > 0, where
+    the n⁴ term overtakes the n³ one; for A <= 0 there is none (n_c None; the fit's zero at |C/A| is
+    no crossover).  The text says so, and says when n_c lies beyond a finite cut-off n_max."""
+    if C is None or A is None:
+        return None, "n_c = n/a"
+    where = " on this lattice" if math.isfinite(nmax) else ""
+    if not A > 0:
+        return None, f"no crossover{where} (A {'<' if A < 0 else '='} 0)"
+    n_c = crossover(C, A)
+    if not math.isfinite(n_c):
+        return None, "n_c = n/a"
+    text = f"n_c = |C/A| = {n_c:.6g}"
+    if n_c > nmax:
+        text += f", beyond the lattice's cut-off n_max = {int(nmax)}"
+    return n_c, text
 
 
 def fit_cubic_quartic(n, gamma, sigma=None):

@@ -259,6 +259,10 @@ class Sheet:
         """q_n = 2π|n|/L in 1/m (the Fourier convention of sec:model derivation)."""
         return 2.0 * math.pi * np.asarray(n, dtype=np.float64) / self.L
 
+    def wavelength(self, n):
+        """λ_n = L/|n| in m, the wavelength of mode n: 2π/q_n (`wavenumber`)."""
+        return self.L / np.asarray(n, dtype=np.float64)
+
     def xi2(self, gamma):
         """⟨ξ̃_n ξ̃_−n⟩ in m² from the bar-unit Γ_n: ℓ_ξ²/(2Γ_n) (eq:xi scaling,
         eq:nonlin static 2 pt zeroth order). Vectorised over Γ."""
@@ -301,14 +305,16 @@ class Sheet:
         return _TWO_PI_SQ**2 * self.kappa * n**4 / (self.alpha * self.L**4) * (
             1.0 + 3.0 * math.pi / (8.0 * self.g**2 * n**2))
 
-    def columns(self, n, gamma) -> dict[str, np.ndarray]:
+    def columns(self, n, gamma, label=None) -> dict[str, np.ndarray]:
         """Dimensional table columns for modes |n| with solved bar-unit Γ, headers carrying SI units:
-        'q [1/m]', '<xi xi> [m^2]' and, when α is given, 'rate [1/s]'. Vectorised."""
+        'q [1/m]', '<xi xi> [m^2]' and, when α is given, 'rate [1/s]'; with a theory's ``label`` the
+        last two are '<xi xi>_LABEL [m^2]' and 'rate_LABEL [1/s]'. Vectorised."""
         n = np.asarray(n, dtype=np.float64)
         gamma = np.broadcast_to(np.asarray(gamma, dtype=np.float64), n.shape)
-        cols = {"q [1/m]": self.wavenumber(n), "<xi xi> [m^2]": self.xi2(gamma)}
+        sub = "" if label is None else f"_{label}"
+        cols = {"q [1/m]": self.wavenumber(n), f"<xi xi>{sub} [m^2]": self.xi2(gamma)}
         if self.alpha is not None:
-            cols["rate [1/s]"] = self.decay_rate(gamma)
+            cols[f"rate{sub} [1/s]"] = self.decay_rate(gamma)
         return cols
 
     def summary(self) -> list[str]:

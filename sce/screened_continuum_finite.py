@@ -22,7 +22,6 @@ construction); P above n_max is interpolated as ln(P/(1 − x²/4)^{7/2}), which
 """
 from __future__ import annotations
 
-import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -33,122 +32,10 @@ from scipy.special import expit
 from .continuous import solve_continuous
 from .errors import ConvergenceError
 from .newton import damped_newton
+from .quadrature import GREGORY, arc_groups, gl01, graded_edges, lag_nodes, lag_uniform, n_req, panel
 from .screened_continuous import ScreenedContinuousSolution, _chi_m, _chi_p
 
 __all__ = ["CutoffSolution", "solve_cutoff"]
-
-
-#: Exact order-12 Gregory end corrections c_r (r = 0..11 from the end) of the trapezoid rule:
-#: Σ_r c_r r^m = B_{m+1}/(m+1) for odd m and 0 for even m < 12 (Euler–Maclaurin), so the corrected
-#: rule is exact for polynomials of degree < 12 at that end.
-_GREG = np.array([-604070113643, 2005806735343, -4610614222085, 8855160034425, -12992378005470,
-                  14353492692966, -11850851772186, 7207333880610, -3137377914375, 925949948795,
-                  -166147043473, 13695779093]) / 2615348736000.0
-
-
-@functools.lru_cache(maxsize=None)
-def _gl01(n):
-    """n-point Gauss–Legendre nodes and weights on [0, 1]."""
-    x, w = np.polynomial.legendre.leggauss(n)
-    return 0.5 * (x + 1), 0.5 * w
-
-
-def _panel(a, b, fa, fb, n):
-    """n-point Gauss–Legendre on the intervals [a, b] (arrays (M,)) -> nodes, weights (M, n).
-
-    An end flagged non-analytic gets a t² substitution (smoothstep if both are): a singular term
-    (x − a)^β becomes t^{2β+1}, so a one-sided power or a tangency end costs no extra points."""
-    t, wt = _gl01(n)
-    a = np.asarray(a, float)[:, None]
-    L = np.asarray(b, float)[:, None] - a
-    fa = np.asarray(fa, bool)[:, None]
-    fb = np.asarray(fb, bool)[:, None]
-    W = np.where(fa & fb, t * t * (3 - 2 * t), np.where(fa, t * t, np.where(fb, 1 - (1 - t) ** 2, t)))
-    D = np.where(fa & fb, 6 * t * (1 - t), np.where(fa, 2 * t, np.where(fb, 2 * (1 - t), 1.0)))
-    return a + L * W, L * D * wt
-
-
-def _lag_uniform(t, N, p):
-    """Clamped p-point Lagrange stencil (indices, coefficients (M, p)) at fractional index t on
-    nodes 0..N-1 (one-sided at the ends).  Prefix/suffix products: exact at the nodes."""
-    base = np.clip(np.floor(t).astype(np.int64) - (p // 2 - 1), 0, N - p)
-    xi = t - base
-    d = np.empty((p, xi.size))  # rows contiguous: the products run over whole rows
-    for r in range(p):
-        np.subtract(xi, r, out=d[r])
-    c = np.empty((p, xi.size))
-    c[0] = 1.0
-    for s in range(1, p):
-        np.multiply(c[s - 1], d[s - 1], out=c[s])
-    suf = np.ones(xi.size)
-    for s in range(p - 1, -1, -1):
-        c[s] *= suf / ((-1) ** (p - 1 - s) * math.factorial(s) * math.factorial(p - 1 - s))
-        suf *= d[s]
-    return base[:, None] + np.arange(p), c.T
-
-
-def _lag_nodes(z, zn):
-    """Lagrange coefficients (M, k) at z (M,) on the fixed nodes zn (k,)."""
-    k = len(zn)
-    c = np.ones((len(z), k))
-    for s in range(k):
-        for r in range(k):
-            if r != s:
-                c[:, s] *= (z - zn[r]) / (zn[s] - zn[r])
-    return c
-
-
-def _graded_edges(u0, u1, f0, f1, hs, w0=1.0, wmax=10.0):
-    """Panel edges on [u0, u1] and per-panel end flags: geometric (ratio 2, first width w0·hs)
-    away from a flagged (non-analytic) end, then uniform panels of width <= wmax·hs."""
-    L = u1 - u0
-    if L <= 0:
-        return np.zeros(0), np.zeros(0, bool), np.zeros(0, bool)
-
-    def grade(flag, room):
-        out, w = [], w0 * hs
-        while flag and sum(out) + w < room and w < wmax * hs:
-            out.append(w)
-            w *= 2
-        return out
-
-    g0 = grade(f0, L / 2 if f1 else L)
-    g1 = grade(f1, L / 2 if f0 else L)
-    mid = L - sum(g0) - sum(g1)
-    n_mid = max(1, int(math.ceil(mid / (wmax * hs) - 1e-9))) if mid > 1e-14 * max(1.0, abs(u0)) else 0
-    e = u0 + np.concatenate([[0.0], np.cumsum(g0 + [mid / max(n_mid, 1)] * n_mid + g1[::-1])])
-    e[-1] = u1
-    n = len(e) - 1
-    fl0, fl1 = np.zeros(n, bool), np.zeros(n, bool)
-    fl0[0], fl1[-1] = f0, f1
-    return e, fl0, fl1
-
-
-def _n_req(lr, nmax):
-    """Angular points for a pair with |ln(r/q)| = lr: the partition's structure near the diagonal
-    needs nmax; far pairs are smooth (checked against 400-point rules: < 1e-13)."""
-    return np.where(lr < 1.0, nmax, np.where(lr < 1.5, nmax // 2, np.where(lr < 3.0, max(12, nmax // 3), 12)))
-
-
-def _arc_groups(a, b, fa, fb, nreq, full):
-    """Angular rules for arcs [a, b], grouped by point count: yields (sel, θ (M, n), w (M, n)).
-    Full circles [0, π] (periodic integrand) use the midpoint rule with 3/4 of the points, arcs
-    Gauss–Legendre with end substitutions where flagged."""
-    n = np.where(full, np.ceil(0.75 * nreq), nreq)
-    n = np.where(b > a, (4 * np.ceil(n / 4)).astype(np.int64), 0)
-    for nv in np.unique(n):
-        if nv == 0:
-            continue
-        for fl in (True, False):
-            sel = np.nonzero((n == nv) & (full == fl))[0]
-            if sel.size == 0:
-                continue
-            if fl:
-                th = np.broadcast_to((np.arange(nv) + 0.5) * math.pi / nv, (sel.size, nv))
-                w = np.full((sel.size, nv), math.pi / nv)
-            else:
-                th, w = _panel(a[sel], b[sel], fa[sel], fb[sel], int(nv))
-            yield sel, th, w
 
 
 class _CutGrid:
@@ -192,24 +79,24 @@ class _CutGrid:
         sel = (x >= self.X0[0]) & (x <= self.X0[-1])
         if sel.any():
             xs = x[sel]
-            idx[sel, :p], c[sel, :p] = _lag_uniform((np.log(xs / (1 - xs)) - self.s0[0]) / self.h, N0, p)
+            idx[sel, :p], c[sel, :p] = lag_uniform((np.log(xs / (1 - xs)) - self.s0[0]) / self.h, N0, p)
         sel = (x > self.X0[-1]) & (x <= 1.0)
         if sel.any():
             idx[sel, :4] = [N0 - 3, N0 - 2, N0 - 1, N0]
-            c[sel, :4] = _lag_nodes(1.0 - x[sel], np.array([self.D0[-3], self.D0[-2], self.D0[-1], 0.0]))
+            c[sel, :4] = lag_nodes(1.0 - x[sel], np.array([self.D0[-3], self.D0[-2], self.D0[-1], 0.0]))
         sel = (x > 1.0) & (x < self.X1[0])
         if sel.any():
             idx[sel, :4] = [N0, o1, o1 + 1, o1 + 2]
-            c[sel, :4] = _lag_nodes(x[sel] - 1.0, np.array([0.0, self.E1[0], self.E1[1], self.E1[2]]))
+            c[sel, :4] = lag_nodes(x[sel] - 1.0, np.array([0.0, self.E1[0], self.E1[1], self.E1[2]]))
         sel = (x >= self.X1[0]) & (x <= self.X1[-1])
         if sel.any():
             xs = x[sel]
-            i_, c_ = _lag_uniform((np.log((xs - 1) / (2 - xs)) - self.s1[0]) / self.h1, N1, p)
+            i_, c_ = lag_uniform((np.log((xs - 1) / (2 - xs)) - self.s1[0]) / self.h1, N1, p)
             idx[sel, :p], c[sel, :p] = i_ + o1, c_
         sel = (x > self.X1[-1]) & (x < 2.0)
         if sel.any():  # linear: a cubic through the clustered last nodes would amplify their rounding
             idx[sel, :2] = [o1 + N1 - 1, self.I2]
-            c[sel, :2] = _lag_nodes(2.0 - x[sel], np.array([self.F1[-1], 0.0]))
+            c[sel, :2] = lag_nodes(2.0 - x[sel], np.array([self.F1[-1], 0.0]))
         sel = x >= 2.0
         idx[sel, 0] = self.I2
         c[sel, 0] = 1.0
@@ -264,15 +151,15 @@ class _CutDisc(_CutGrid):
         else:
             zn = np.array([self.F1[-3], self.F1[-2], self.F1[-1], 0.0])
             idx = [o1 + N1 - 3, o1 + N1 - 2, o1 + N1 - 1, self.I2]
-        t, w = _gl01(4)
-        return np.array(idx), (zn[2] * w) @ _lag_nodes(zn[2] * t, zn)
+        t, w = gl01(4)
+        return np.array(idx), (zn[2] * w) @ lag_nodes(zn[2] * t, zn)
 
     def radial(self, a, b, fa, fb, which, center=None, ir_tail=False):
         """Rule for ∫_a^b F(r) dr in piece ``which`` (0: [0, 1], 1: [1, 2]) -> (idx_on, w_on,
         r_off, w_off).  Ends at 0 (the IR bottom), 1, 2 are natural (graded grid + tail); other ends
         get Gauss panels in s (graded, substituted if flagged non-analytic) up to the trapezoid."""
         s, hs, off, dr, rx = self._piece(which)
-        N, J, n_g = len(s), len(_GREG), self.n_g
+        N, J, n_g = len(s), len(GREGORY), self.n_g
         hi_end = 1.0 if which == 0 else 2.0
         lo_nat = a <= (self.X0[0] if which == 0 else 1.0)
         hi_nat = b >= hi_end
@@ -282,9 +169,9 @@ class _CutDisc(_CutGrid):
             return math.log(x / (1 - x)) if which == 0 else math.log((x - 1) / (2 - x))
 
         def gauss(u0, u1, f0, f1):
-            e, fl0, fl1 = _graded_edges(u0, u1, f0, f1, hs)
+            e, fl0, fl1 = graded_edges(u0, u1, f0, f1, hs)
             if len(e) >= 2:
-                uu, ww = _panel(e[:-1], e[1:], fl0, fl1, n_g)
+                uu, ww = panel(e[:-1], e[1:], fl0, fl1, n_g)
                 off_r.append(rx(uu).ravel())
                 off_w.append((ww * dr(uu)).ravel())
 
@@ -305,9 +192,9 @@ class _CutDisc(_CutGrid):
             corr = np.zeros(jh - jl + 1)
             if not (lo_nat and which == 0):  # the IR bottom is a plain truncation
                 corr[0] -= 0.5
-                corr[:J] += _GREG
+                corr[:J] += GREGORY
             corr[-1] -= 0.5
-            corr[::-1][:J] += _GREG
+            corr[::-1][:J] += GREGORY
             on_i.append(off + np.arange(jl, jh + 1))
             on_w.append(w * (1 + corr))
             if not lo_nat:
@@ -330,19 +217,19 @@ class _CutDisc(_CutGrid):
                 gauss(lo_s, hi_s, fa and not lo_nat, fb and not hi_nat)
             if lo_nat and which == 1:
                 end_sing = bool(fb and b - 1.0 <= self.E1[0] * (1 + 1e-9))
-                uu, ww = _panel([0.0], [min(self.E1[0], b - 1.0)], [True], [end_sing], n_g)
+                uu, ww = panel([0.0], [min(self.E1[0], b - 1.0)], [True], [end_sing], n_g)
                 off_r.append(1.0 + uu[0])
                 off_w.append(ww[0])
             if hi_nat:
                 last = self.D0[-1] if which == 0 else self.F1[-1]
                 end_sing = bool(fa and hi_end - a <= last * (1 + 1e-9))
-                uu, ww = _panel([0.0], [min(last, hi_end - a)], [True], [end_sing], n_g)
+                uu, ww = panel([0.0], [min(last, hi_end - a)], [True], [end_sing], n_g)
                 off_r.append(hi_end - uu[0])
                 off_w.append(ww[0])
         if ir_tail and lo_nat and which == 0:
             # below the grid (R, y held at their first node): the m-polar IR tail ~ (x_lo/q)²
             u0 = math.log(self.X0[0])
-            uu, ww = _panel(u0 - np.array([24.0, 12.0, 4.0]), u0 - np.array([12.0, 4.0, 0.0]),
+            uu, ww = panel(u0 - np.array([24.0, 12.0, 4.0]), u0 - np.array([12.0, 4.0, 0.0]),
                             np.zeros(3, bool), np.zeros(3, bool), n_g)
             off_r.append(np.exp(uu).ravel())
             off_w.append((ww * np.exp(uu)).ravel())
@@ -385,8 +272,8 @@ class _CutDisc(_CutGrid):
             if b <= a:
                 continue
             if piece == 2:  # r > 2 (output targets q > 1 only): R = 1; Gauss in ln r
-                e, f0, f1 = _graded_edges(math.log(a), math.log(b), False, fb, 0.1, w0=0.5, wmax=1.0)
-                uu, ww = _panel(e[:-1], e[1:], f0, f1, self.n_g)
+                e, f0, f1 = graded_edges(math.log(a), math.log(b), False, fb, 0.1, w0=0.5, wmax=1.0)
+                uu, ww = panel(e[:-1], e[1:], f0, f1, self.n_g)
                 io, wi, ro, wo = np.zeros(0, np.int64), np.zeros(0), np.exp(uu).ravel(), (ww * np.exp(uu)).ravel()
             else:
                 io, wi, ro, wo = self.radial(a, b, fa, fb, piece, center=q, ir_tail=ir_tail and kind == 0)
@@ -427,7 +314,7 @@ class _CutDisc(_CutGrid):
         x2 = (c2 > -1) & (c2 < 1)
         t1 = np.arccos(np.clip(c1, -1, 1))
         t2 = np.arccos(np.clip(c2, -1, 1))
-        nreq = _n_req(np.abs(np.log(r / q)), self.n_ang)
+        nreq = n_req(np.abs(np.log(r / q)), self.n_ang)
         full = ~x1 & ~x2
         zero, F = np.zeros(M), np.zeros(M, bool)
         # no crossing of |m| = 1, 2: one full circle; else the arcs [0, θ1], [θ1, θ2], [θ2, π]
@@ -435,7 +322,7 @@ class _CutDisc(_CutGrid):
                 (t1, np.where(full, t1, t2), x1, x2, F), (t2, np.where(full, t2, math.pi), x2, F, F)]
         out = []
         for (a, b, fa, fb, fl) in arcs:
-            for sel, th, w in _arc_groups(a, b, fa, fb, nreq, fl):
+            for sel, th, w in arc_groups(a, b, fa, fb, nreq, fl):
                 qq, rr = q[sel][:, None], r[sel][:, None]
                 m = np.sqrt((qq - rr) ** 2 + 4 * qq * rr * np.sin(0.5 * th) ** 2)
                 chi_k = 1.0 - _chi_m(rr / qq, m / qq, self.s)
@@ -452,9 +339,9 @@ class _CutDisc(_CutGrid):
         M = q.size
         cut = kind == 1
         tb = np.where(cut, np.arccos(np.clip((q * q + r * r - 1.0) / (2 * q * r), -1, 1)), math.pi)
-        nreq = _n_req(np.abs(np.log(r / q)), self.n_ang)
+        nreq = n_req(np.abs(np.log(r / q)), self.n_ang)
         out = []
-        for sel, th, w in _arc_groups(np.zeros(M), tb, np.zeros(M, bool), cut, nreq, ~cut):
+        for sel, th, w in arc_groups(np.zeros(M), tb, np.zeros(M, bool), cut, nreq, ~cut):
             qq, rr = q[sel][:, None], r[sel][:, None]
             o = np.sqrt((qq - rr) ** 2 + 4 * qq * rr * np.sin(0.5 * th) ** 2)
             o = np.minimum(o, 1.0)  # |k| (B) and |m| (C) <= 1 by construction: only rounding can exceed it
@@ -671,7 +558,7 @@ def solve_cutoff(g, nmax, n_lo, n_hi, *, h, interp_order, tol, s, n_ang, screene
     edge = la[disc.o1 + np.array(kx)]
     # a bubble that underflows to 0 there (huge g: P ~ 1/Γ²) has ln P = −∞, and so has its edge value
     ok = screened and bool(np.all(np.isfinite(edge)))
-    la[disc.I2] = float(_lag_nodes(np.zeros(1), disc.F1[kx])[0] @ edge) if ok else -np.inf
+    la[disc.I2] = float(lag_nodes(np.zeros(1), disc.F1[kx])[0] @ edge) if ok else -np.inf
     n_nodes = xy * nmax
     vals = np.exp(u) * n_nodes**3
     bub = Q[:ny] * n_nodes**4

@@ -38,6 +38,7 @@ from .lattice import (LatticeModes, geometric_mean_step, lattice_fields, lattice
 from .newton import damped_newton
 
 __all__ = [
+    "reachable_tol",
     "SCREENED_ARRAYS",
     "ScreenedLatticeSolution",
     "solve_screened_lattice",
@@ -47,6 +48,17 @@ __all__ = [
 
 #: Float64 arrays of the padded M×M FFT grid that bound a screened lattice solve's peak memory.
 SCREENED_ARRAYS = 48
+#: the round-off floor of the residual, in units of eps·sqrt(modes): each residual entry is a
+#: difference of FFT convolution sums over all modes, whose float64 rounding grows like
+#: eps·sqrt(number of terms) (docs/numerics.md, "Screened solve tolerance"); 40 covers the floors
+#: met at n_max = 128 (1.4e-12 at g = 0.001, 1.9e-12 at g = 0) and keeps 1e-12 for n_max <= 61
+ROUNDOFF_FLOOR = 36.0
+
+
+def reachable_tol(tol: float, n_modes: int) -> float:
+    """The tolerance a solve is held to: max(tol, ROUNDOFF_FLOOR · eps · sqrt(n_modes)), the
+    asked-for one unless float64 sums over n_modes terms cannot reach it."""
+    return max(float(tol), ROUNDOFF_FLOOR * np.finfo(float).eps * float(np.sqrt(n_modes)))
 
 
 def _m4(nmax):
@@ -135,7 +147,9 @@ def solve_screened_lattice(
     Parameters
     ----------
     g : float >= 0;  nmax : int >= 1;  lattice : "box" (|n_x|,|n_y| <= n_max) or "disk" (|n| <= n_max).
-    tol : required max relative residual (default 1e-12); missing it raises ConvergenceError.
+    tol : required max relative residual (default 1e-12), raised to the float64 round-off floor
+        of sums over the lattice's modes where that is larger (`reachable_tol`: from n_max ~ 70 on
+        the box); missing it raises ConvergenceError.
     screened : False sets P ≡ 0, which is eq:disc integ eq (the bare SCE) — a check.
     symmetric : keep the iterate D4-symmetric and use the three-FFT path (default); False assumes
         no symmetry (five FFTs per sum), so the symmetry of the result is then a check.
@@ -151,6 +165,7 @@ def solve_screened_lattice(
     g, lat, tol, maxiter, gn4 = lattice_problem(g, nmax, lattice, tol, maxiter, SCREENED_ARRAYS,
                                                 "solve_screened_lattice")
     nmax, mask = lat.nmax, lat.mask
+    tol = reachable_tol(tol, lat.n_modes)
     K = 4 * nmax + 1
     sym = symmetrize_diff if symmetric else (lambda a: a)
     gam = sym(lattice_start(gamma0, lat, lambda: np.array(solve_lattice(g, nmax, lat.kind, tol=1e-6).values)))

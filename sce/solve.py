@@ -22,15 +22,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__
-from .accuracy import THEORIES as MEASURED_THEORIES, accuracy_lines, measured_accuracy
-from .analysis import EXACT_FIT_MAX, fit_cubic_quartic, fit_integers, heuristic_A, regime
+from .accuracy import accuracy_lines, measured_accuracy
+from .analysis import EXACT_FIT_MAX, crossover_note, fit_cubic_quartic, fit_integers, heuristic_A, regime
 from .checks import check_g, check_lattice_kind, check_nmax, check_scale
 from .cli_util import ArgumentParser, dumps
 from .continuous import GAMMA_C, ContinuousSolution, solve_continuous
 from .errors import ConvergenceError
 from .lattice import solve_lattice
 from .physical import MATERIALS, QUANTITIES, Sheet, list_materials, sheet_from_options
-from .screened import solve_screened_continuous, solve_screened_lattice
+from . import theories as _theories
+from .plotting import PLOT_LINES, plot
+from .result_keys import BOTH, column as _column, fits as _fits, gamma_key as _key, shown as _shown
 
 __all__ = ["SolveResult", "run", "plot", "PLOT_LINES", "main", "build_parser", "default_n", "DISCRETE_DEFAULT_MAX",
            "MIN_N", "THEORIES"]
@@ -40,8 +42,18 @@ PROG = "sce-solve"
 DISCRETE_DEFAULT_MAX = 256
 #: the smallest n printed: Γ(n) ≈ √(π/2) n³ and 1/(2Γ) stay normal float64 numbers
 MIN_N = 1e-100
-#: --theory: the paper's SCE, the screened theory (SCSA), or both side by side
-THEORIES = ("sce", "scsa", "both")
+#: --theory "both": every registered theory side by side
+
+
+def theory_choices():
+    """The ``--theory`` values: every name in ``sce.theories.THEORIES``, then "both" (all of them)."""
+    return (*_theories.names(), BOTH)
+
+
+def __getattr__(name):
+    if name == "THEORIES":  # the --theory values, read from the registry when asked
+        return theory_choices()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _checked(check, text):
@@ -110,10 +122,11 @@ def build_parser():
                    help=f"solve the discrete lattice SCE even for n_max > {DISCRETE_DEFAULT_MAX} "
                         f"(it runs by default for n_max <= {DISCRETE_DEFAULT_MAX})")
     d.add_argument("--no-discrete", dest="discrete", action="store_false", help="skip the discrete lattice solve")
-    p.add_argument("--theory", choices=THEORIES, default="sce",
-                   help="'sce' (default): the paper's first-order self-consistent expansion; 'scsa': the screened "
-                        "theory, where the bare vertex 1/|m|^4 becomes 1/(|m|^4 + P(m)) with the bubble P (beyond the "
-                        "paper; see sce.screened); 'both': side by side. The SCSA continuum solve takes ~10 s")
+    p.add_argument("--theory", choices=theory_choices(), default="sce",
+                   help="; ".join(f"'{t.name}'" + (" (default)" if t.name == "sce" else "") + f": {t.description}"
+                                  for t in _theories.THEORIES.values())
+                        + "; 'both': all of them side by side (sce.theories lists them). The SCSA continuum solve "
+                          "takes ~10 s")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--plot", metavar="FILE.png",
                    help="draw Γ/n³ and the structure factor 1/(2Γ) on log axes: the continuous SCE, the "
@@ -131,13 +144,24 @@ def build_parser():
 
 
 def _check_plot_path(path):
+    """Refuse a --plot path that cannot be written, before any solving: the suffix, the directory, and
+    a real open for writing (``os.access`` says yes to root even where the file system says no, e.g.
+    /proc); a file the probe created is removed again."""
     if not path.lower().endswith(".png"):
         raise ValueError(f"--plot needs a .png file name, got {path!r}")
     d = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(d):
         raise ValueError(f"cannot write --plot {path!r}: directory {d!r} does not exist")
-    if not os.access(d, os.W_OK) or (os.path.exists(path) and not os.access(path, os.W_OK)):
-        raise ValueError(f"cannot write --plot {path!r}: permission denied")
+    if os.path.isdir(path):
+        raise ValueError(f"cannot write --plot {path!r}: it is a directory")
+    existed = os.path.exists(path)
+    try:
+        with open(path, "ab"):
+            pass
+    except OSError as e:
+        raise ValueError(f"cannot write --plot {path!r}: {e.strerror or e}") from None
+    if not existed:
+        os.remove(path)
 
 
 def default_n(nmax):
@@ -177,7 +201,7 @@ def run(g=None, nmax=None, *, n=None, lattice="box", discrete=None, theory="sce"
     n : the mode numbers printed (positive reals <= n_max; default ``default_n(nmax)``).
     lattice : "box" or "disk", the lattice of the discrete solve (eq:disc integ eq).
     discrete : run the discrete solve (default: for n_max <= DISCRETE_DEFAULT_MAX).
-    theory : "sce", "scsa" or "both".
+    theory : a name of ``sce.theories.THEORIES`` ("sce", "scsa", ...) or "both" (all of them).
     ValueError for bad input, ``sce.ConvergenceError`` if a solver misses its tolerance.
     """
     sheet = sheet_from_options(g, nmax, material, **physical)
@@ -188,8 +212,8 @@ def run(g=None, nmax=None, *, n=None, lattice="box", discrete=None, theory="sce"
             raise ValueError("--g is required (the coupling g >= 0), or give a --material / physical parameters")
         g, nmax = check_g(g), (20 if nmax is None else check_nmax(nmax))
     check_lattice_kind(lattice)
-    if theory not in THEORIES:
-        raise ValueError(f"theory must be one of {THEORIES}, got {theory!r}")
+    if theory not in theory_choices():
+        raise ValueError(f"theory must be one of {theory_choices()}, got {theory!r}")
     if n is None:
         n = default_n(nmax)
     else:
@@ -211,13 +235,9 @@ def run(g=None, nmax=None, *, n=None, lattice="box", discrete=None, theory="sce"
             "" if nmax <= EXACT_FIT_MAX else " (sums beyond n = 1000 by Euler–Maclaurin)")
     else:
         fit_note = "the printed n"
-    if (nmax if math.isfinite(nmax) else n_arr.size) >= 2:
-        fit = fit_integers(sol.gamma, nmax) if math.isfinite(nmax) else fit_cubic_quartic(n_arr, sol.gamma(n_arr))
-        fit_d = fit.as_dict()
-        hA, hnc = heuristic_A(g, nmax, fit.C)
-    else:  # n_max = 1: a two-parameter fit to one point is not defined
-        fit_d = {"C": None, "A": None, "n_c": None}
-        hA, hnc = None, None
+    fit = _fit(sol.gamma, nmax, n_arr)
+    fit_d = _fit_entry(fit, nmax, sheet)
+    hA, hnc = (None, None) if fit is None else heuristic_A(g, nmax, fit.C)
     out = {
         "g": g,
         "nmax": int(nmax) if math.isfinite(nmax) else "inf",
@@ -235,15 +255,19 @@ def run(g=None, nmax=None, *, n=None, lattice="box", discrete=None, theory="sce"
             for nn, gg, le in zip(n_arr, np.atleast_1d(gam), np.atleast_1d(sol.local_exponent(n_arr)))
         ],
     }
-    ls = _discrete(out, g, nmax, lattice, discrete, sol)
+    ls = _discrete(out, g, nmax, lattice, discrete, sol, sheet)
     # like for like: shell/cont is the harmonic mean of the continuous Γ(|n|) over the same shell modes
     _lattice_columns(out["modes"], ls, nmax, {"gamma_discrete_axis": "axis", "gamma_discrete_shell": "shell",
                                               "shell_discrete_over_continuous": "ratio_continuous"})
     out["theory"] = theory
-    if theory != "sce":
-        _add_scsa(out, g, nmax, lattice, n_arr, ls is not None)
+    for name in _shown(theory):
+        if name != "sce":
+            _add_theory(out, _theories.get(name), g, nmax, lattice, n_arr, ls is not None, sheet)
     if sheet is not None:
         out["physical"] = sheet.to_json(n_arr, np.atleast_1d(gam))
+        out["physical"]["outputs_by_theory"] = {
+            name: {k: v for k, v in sheet.to_json(n_arr, _column(out["modes"], name, "continuous"))["outputs"].items()
+                   if k in ("xi2", "decay_rate")} for name in _shown(theory)}
     out["measured_accuracy"] = _measured(g, nmax, n, theory, lattice if ls is not None else None)
     return SolveResult(out, sol, sheet)
 
@@ -252,8 +276,8 @@ def _measured(g, nmax, n, theory, lattice):
     """``sce.accuracy.measured_accuracy`` at the printed shells (the integer n <= n_max), the shown
     theory first and the other beside it (the data tell which theory to trust); ``lattice`` None
     for a continuous-only solve."""
-    shown = {"sce": ("SCE",), "scsa": ("SCSA",), "both": ("SCE", "SCSA")}[theory]
-    theories = shown + tuple(t for t in MEASURED_THEORIES if t not in shown)
+    shown = tuple(_theories.get(name).label for name in _shown(theory))
+    theories = shown + tuple(t for t in _theories.labels() if t not in shown)
     shells = sorted({int(k) for k in n if float(k).is_integer() and k <= nmax})
     return measured_accuracy(g, nmax, theories, shells=shells, lattice=lattice)
 
@@ -268,7 +292,28 @@ def _lattice_columns(modes, lat, nmax, columns):
             m[key] = float(getattr(lat, attr)[int(k) - 1]) if on else None
 
 
-def _discrete(out, g, nmax, lattice, discrete, sol):
+def _fit(gamma, nmax, n_arr):
+    """The C n³ + A n⁴ fit of a vectorised Γ(n): over every integer 1..n_max, or over the printed n
+    for n_max = ∞; None where a two-parameter fit is not defined (one point)."""
+    if (nmax if math.isfinite(nmax) else n_arr.size) < 2:
+        return None
+    return fit_integers(gamma, nmax) if math.isfinite(nmax) else fit_cubic_quartic(n_arr, gamma(n_arr))
+
+
+def _fit_entry(fit, nmax, sheet):
+    """A fit's JSON object: ``C``, ``A``, ``n_c`` (None without a crossover, ``sce.analysis.crossover_note``),
+    ``crossover`` (the words) and, for a physical sheet, ``crossover_si``: n_c as the wavelength L/n_c [m]
+    and the wavenumber 2π n_c/L [1/m] (None without a crossover)."""
+    C, A = (None, None) if fit is None else (fit.C, fit.A)
+    n_c, text = crossover_note(C, A, nmax)
+    d = {"C": C, "A": A, "n_c": n_c, "crossover": text}
+    if sheet is not None:
+        d["crossover_si"] = None if n_c is None else {"wavelength_m": float(sheet.wavelength(n_c)),
+                                                      "wavenumber_per_m": float(sheet.wavenumber(n_c))}
+    return d
+
+
+def _discrete(out, g, nmax, lattice, discrete, sol, sheet=None):
     """The discrete lattice solve, if it runs (by default for n_max <= DISCRETE_DEFAULT_MAX): adds
     ``lattice``, ``discrete_note``, ``fit_discrete`` (and ``discrete``) to ``out``; returns the
     solution or None."""
@@ -283,7 +328,7 @@ def _discrete(out, g, nmax, lattice, discrete, sol):
         ls = solve_lattice(g, int(nmax), lattice, continuous=sol)
         k = np.arange(1, int(nmax) + 1, dtype=float)
         kind = lattice
-        fit = fit_cubic_quartic(k, ls.shell).as_dict() if nmax >= 2 else {"C": None, "A": None, "n_c": None}
+        fit = _fit_entry(fit_cubic_quartic(k, ls.shell) if nmax >= 2 else None, nmax, sheet)
         note = (f"discrete SCE (eq:disc integ eq) on the {lattice} lattice: residual {ls.residual:.1e}, "
                 f"{ls.iterations} Newton iterations, {ls.elapsed:.2f} s")
     out["lattice"], out["discrete_note"], out["fit_discrete"] = kind, note, fit
@@ -292,20 +337,27 @@ def _discrete(out, g, nmax, lattice, discrete, sol):
     return ls
 
 
-def _add_scsa(out, g, nmax, lattice, n_arr, with_lattice):
-    """The screened theory's values beside the SCE's keys (``gamma_scsa_*``)."""
-    if not math.isfinite(nmax) and g == 0:
-        raise ValueError("the screened theory has no solution for g = 0 without a cut-off (the bubble diverges)")
+def _add_theory(out, theory, g, nmax, lattice, n_arr, with_lattice, sheet):
+    """A registered theory's values beside the SCE's keys: ``gamma_NAME_*`` per mode and ``out[NAME]``
+    (its residuals and its own fits, as the SCE's ``fit`` and ``fit_discrete``)."""
     lo, hi = float(n_arr.min()), float(n_arr.max())
+    if math.isfinite(nmax):  # its fit reads Γ at every integer 1..n_max
+        lo, hi = min(lo, 1.0), max(hi, float(nmax))
     if hi <= lo:
         lo, hi = lo / 2, hi * 2
-    cont = solve_screened_continuous(g, nmax, n_range=(lo, hi))
-    lat = solve_screened_lattice(g, int(nmax), lattice) if with_lattice else None
-    out["scsa"] = {"continuous_residual": float(cont.residual),
-                   "discrete_residual": None if lat is None else float(lat.residual)}
+    cont = theory.solve_continuous(g, nmax, n_range=(lo, hi))
+    lat = theory.solve_lattice(g, int(nmax), lattice) if with_lattice else None
+    fd = None
+    if lat is not None:
+        k = np.arange(1, int(nmax) + 1, dtype=float)
+        fd = _fit_entry(fit_cubic_quartic(k, lat.shell) if nmax >= 2 else None, nmax, sheet)
+    out[theory.name] = {"continuous_residual": float(cont.residual),
+                        "discrete_residual": None if lat is None else float(lat.residual),
+                        "fit": _fit_entry(_fit(cont.gamma, nmax, n_arr), nmax, sheet), "fit_discrete": fd}
     for m, v in zip(out["modes"], np.atleast_1d(cont.gamma(n_arr))):
-        m["gamma_scsa_continuous"] = float(v)
-    _lattice_columns(out["modes"], lat, nmax, {"gamma_scsa_discrete_axis": "axis", "gamma_scsa_discrete_shell": "shell"})
+        m[_key(theory.name, "continuous")] = float(v)
+    _lattice_columns(out["modes"], lat, nmax, {_key(theory.name, "discrete_axis"): "axis",
+                                               _key(theory.name, "discrete_shell"): "shell"})
 
 
 def _fmt(v, spec=".6g"):
@@ -315,59 +367,77 @@ def _fmt(v, spec=".6g"):
     return "n/a" if v is None else str(v)
 
 
+def _fit_text(fd):
+    """A fit's numbers in a header line: C, A, the crossover in words and, for a sheet, in SI units."""
+    text = f"C = {_fmt(fd['C'])}, A = {_fmt(fd['A'])}, {fd['crossover']}"
+    si = fd.get("crossover_si")
+    if si is not None:
+        text += (f" (wavelength L/n_c = {si['wavelength_m']:.6g} m, "
+                 f"wavenumber 2π n_c/L = {si['wavenumber_per_m']:.6g} 1/m)")
+    return text
+
+
 def format_table(out, sheet=None):
     """The text table of a ``run`` result's JSON object (``sheet``: its physical sheet, or None)."""
     nm = out["nmax"]
+    shown = _shown(out.get("theory", "sce"))
+    label = {name: _theories.get(name).label for name in shown}
     lines = [
         f"# sce {out['version']}: continuous SCE (eq:cont integ eq), bar units; <ξ_n ξ_-n> = 1/(2Γ)",
         f"# g = {out['g']:g}   n_max = {nm}   γ = g·n_max = {_fmt(out['g_nmax'])}   (γ_c = 3√(2π)/8 = {GAMMA_C:.6f})"
         f"   regime: {out['regime']}",
-        f"# fit Γ_n ≈ C n³ + A n⁴ over {out['fit_points']} (relative least squares): "
-        f"C = {_fmt(out['fit']['C'])}, A = {_fmt(out['fit']['A'])}, n_c = |C/A| = {_fmt(out['fit']['n_c'])}",
-        f"# heuristic eq:A heuristic: A ≈ g − 3C/(4 n_max) = {_fmt(out['heuristic']['A'])}, "
-        f"n_c = {_fmt(out['heuristic']['n_c'])}",
-        f"# solve: residual {out['continuous']['residual']:.1e}, {out['continuous']['iterations']} Newton iterations",
-        f"# {out['discrete_note']}",
     ]
+    lines += [f"# {label[name]} fit Γ_n ≈ C n³ + A n⁴ over {out['fit_points']} (relative least squares): "
+              f"{_fit_text(_fits(out, name)[0])}" for name in shown]
+    if "sce" in shown:  # eq:A heuristic is the SCE's
+        hA = out["heuristic"]["A"]
+        hc = (crossover_note(1.0, hA, nm if nm != "inf" else math.inf)[1] if hA is not None and hA < 0
+              else f"n_c = {_fmt(out['heuristic']['n_c'])}")
+        lines.append(f"# heuristic eq:A heuristic: A ≈ g − 3C/(4 n_max) = {_fmt(hA)}, {hc}")
+    lines += [f"# solve: residual {out['continuous']['residual']:.1e}, {out['continuous']['iterations']} Newton iterations",
+              f"# {out['discrete_note']}"]
     disc = out.get("discrete") is not None
     if disc:
-        fd = out["fit_discrete"]
-        lines.append(f"# fit to the discrete shell values: C = {_fmt(fd['C'])}, A = {_fmt(fd['A'])}, "
-                     f"n_c = {_fmt(fd['n_c'])};  Gamma_shell = harmonic mean over round(|n|) = n "
-                     f"(what a simulation's shell average measures), Gamma_axis = Γ at mode (n, 0), shell/cont = Gamma_shell over "
-                     f"the harmonic mean of the continuous Γ(|n|) over the same modes")
-    theory = out.get("theory", "sce")
-    if theory != "sce":
-        lines.append("# SCSA (screened theory, beyond the paper): Γ_n = g|n|⁴ + ½ Σ |n×ℓ|⁴/(Γ_ℓ[|n−ℓ|⁴ + P(n−ℓ)]), "
-                     "P(m) = ¼ Σ |a×m|⁴/(Γ_a Γ_{m−a})")
+        for i, name in enumerate(shown):
+            lines.append(f"# {label[name]} fit to the discrete shell values: {_fit_text(_fits(out, name)[1])}" + (
+                "" if i else ";  Gamma_shell = harmonic mean over round(|n|) = n (what a simulation's shell average "
+                "measures), Gamma_axis = Γ at mode (n, 0), shell/cont = Gamma_shell over the harmonic mean of the "
+                "continuous Γ(|n|) over the same modes"))
+    lines += [f"# {_theories.get(name).summary}" for name in shown if name != "sce" and _theories.get(name).summary]
     if "measured_accuracy" in out:
         lines += ["# " + line for line in accuracy_lines(out["measured_accuracy"])]
-    if sheet is not None and theory == "sce":
+    if sheet is not None:
         lines[1:1] = ["# " + line for line in sheet.summary()]
     g = "16.10g"
-    if theory == "scsa":
-        cols = [("SCSA_cont", g, lambda i, m: m["gamma_scsa_continuous"]),
-                ("1/(2Gamma)", "14.6e", lambda i, m: 0.5 / m["gamma_scsa_continuous"])]
-        disc_cols = [("SCSA_shell", g, lambda i, m: m["gamma_scsa_discrete_shell"]),
-                     ("SCSA_axis", g, lambda i, m: m["gamma_scsa_discrete_axis"])]
-    elif theory == "both":
-        cols = [("SCE_cont", g, lambda i, m: m["gamma_continuous"]),
-                ("SCSA_cont", g, lambda i, m: m["gamma_scsa_continuous"])]
-        disc_cols = [("SCE_shell", g, lambda i, m: m["gamma_discrete_shell"]),
-                     ("SCSA_shell", g, lambda i, m: m["gamma_scsa_discrete_shell"]),
-                     ("SCSA/SCE", "9.5f", lambda i, m: m["gamma_scsa_discrete_shell"] / m["gamma_discrete_shell"])]
-    else:
-        cols = [("Gamma_cont", g, lambda i, m: m["gamma_continuous"]),
+    col = lambda name, what: (lambda i, m: m[_key(name, what)])
+    if shown == ("sce",):
+        cols = [("Gamma_cont", g, col("sce", "continuous")),
                 ("1/(2Gamma)", "14.6e", lambda i, m: m["structure_factor"]),
                 ("dlnG/dlnn", "10.4f", lambda i, m: m["local_exponent"])]
-        disc_cols = [("Gamma_shell", g, lambda i, m: m["gamma_discrete_shell"]),
-                     ("Gamma_axis", g, lambda i, m: m["gamma_discrete_axis"]),
+        disc_cols = [("Gamma_shell", g, col("sce", "discrete_shell")),
+                     ("Gamma_axis", g, col("sce", "discrete_axis")),
                      ("shell/cont", "10.5f", lambda i, m: m["shell_discrete_over_continuous"])]
+    elif len(shown) == 1:
+        (name,) = shown
+        cols = [(f"{label[name]}_cont", g, col(name, "continuous")),
+                ("1/(2Gamma)", "14.6e", lambda i, m: 0.5 / m[_key(name, "continuous")])]
+        disc_cols = [(f"{label[name]}_shell", g, col(name, "discrete_shell")),
+                     (f"{label[name]}_axis", g, col(name, "discrete_axis"))]
+    else:
+        cols = [(f"{label[name]}_cont", g, col(name, "continuous")) for name in shown]
+        disc_cols = [(f"{label[name]}_shell", g, col(name, "discrete_shell")) for name in shown] + [
+            (f"{label[name]}/SCE", "9.5f",
+             lambda i, m, k=_key(name, "discrete_shell"): m[k] / m["gamma_discrete_shell"])
+            for name in shown if name != "sce"]
     extra = []
-    if sheet is not None and theory == "sce":
+    if sheet is not None:
         n = np.array([m["n"] for m in out["modes"]])
-        si = sheet.columns(n, np.array([m["gamma_continuous"] for m in out["modes"]]))
-        extra = [(k, "16.6e", lambda i, m, v=v: v[i]) for k, v in si.items()]
+        for j, name in enumerate(shown):
+            si = sheet.columns(n, _column(out["modes"], name, "continuous"),
+                               label=None if len(shown) == 1 else label[name])
+            wide = "16.6e" if len(shown) == 1 else "20.6e"
+            extra += [(k, "16.6e" if k.startswith("q ") else wide, lambda i, m, v=v: v[i])
+                      for k, v in si.items() if j == 0 or not k.startswith("q ")]
     return "\n".join(lines + _table(out["modes"], cols, disc_cols if disc else [], extra))
 
 
@@ -385,67 +455,6 @@ def _table(modes, cols, disc_cols, extra):
             row += "".join(f" {v(i, m):>{f}}" for _, f, v in disc_cols)
         rows.append(row + "".join(f" {v(i, m):>{f}}" for _, f, v in extra))
     return rows
-
-
-#: labels of the --plot lines (``plot``): one per drawn quantity, the same in both panels
-PLOT_LINES = {"sce": "SCE continuous", "sce_shell": "SCE discrete shell", "scsa": "SCSA continuous",
-              "scsa_shell": "SCSA discrete shell"}
-
-
-def plot(result, path=None):
-    """Draw what the table of a ``run`` result shows: Γ/n³ (left) and 1/(2Γ) (right) on log axes — the
-    continuous SCE as a curve, the discrete shell values as markers when the discrete solve ran, the
-    SCSA beside them when ``theory`` is "scsa" or "both" (its values at the printed n) — with the
-    √(π/2) line and n⁻³, n⁻⁴ guides.  Line labels are ``PLOT_LINES``.  Saves a PNG to ``path``
-    (if given) and returns the ``matplotlib.figure.Figure``."""
-    from matplotlib.figure import Figure
-    from matplotlib.ticker import FuncFormatter, NullFormatter
-
-    out, sol = result.data, result.continuous
-    modes = out["modes"]
-    n_tab = np.array([m["n"] for m in modes])
-    nm = out["nmax"]
-    top = float(nm) if nm != "inf" else float(n_tab.max())
-    ng = np.geomspace(min(1.0, float(n_tab.min())), top, 400)
-    gg = sol.gamma(ng)
-    series = [(PLOT_LINES["sce"], ng, gg, dict(c="C0"))]
-    shell = [m.get("gamma_discrete_shell") for m in modes]
-    on = np.array([v is not None for v in shell])
-    if out.get("discrete") is not None and on.any():
-        series.append((PLOT_LINES["sce_shell"], n_tab[on], np.array([v for v in shell if v is not None]),
-                       dict(c="C0", ls="none", marker="o", ms=4)))
-    if out.get("theory", "sce") != "sce":
-        series.append((PLOT_LINES["scsa"], n_tab, np.array([m["gamma_scsa_continuous"] for m in modes]),
-                       dict(c="C3", marker=".", ms=4)))
-        sshell = [m.get("gamma_scsa_discrete_shell") for m in modes]
-        son = np.array([v is not None for v in sshell])
-        if son.any():
-            series.append((PLOT_LINES["scsa_shell"], n_tab[son], np.array([v for v in sshell if v is not None]),
-                           dict(c="C3", ls="none", marker="s", ms=4, mfc="none")))
-    fig = Figure(figsize=(11, 4.5))
-    ax = fig.subplots(1, 2)
-    for label, x, y, style in series:
-        ax[0].loglog(x, y / x**3, label=label, **style)
-        ax[1].loglog(x, 0.5 / y, label=label, **style)
-    ax[0].axhline(math.sqrt(math.pi / 2), ls=":", c="k", label="√(π/2)")
-    ax[0].set_ylabel("Γ / n³")
-    ax[1].loglog(ng, 0.5 / gg[0] * (ng / ng[0]) ** -3, "--", c="gray", label="∝ n⁻³")
-    ax[1].loglog(ng, 0.5 / gg[-1] * (ng / ng[-1]) ** -4, ":", c="gray", label="∝ n⁻⁴")
-    ax[1].set_ylabel("⟨ξ_n ξ_−n⟩ = 1/(2Γ)")
-    plain = FuncFormatter(lambda v, _: f"{v:g}")
-    for a in ax:
-        a.set_xlabel("n")
-        for axis, lim in ((a.xaxis, a.get_xlim()), (a.yaxis, a.get_ylim())):
-            # plain numbers; minor ticks labelled only on a range of under ~1.5 decades, where they do not crowd
-            axis.set_major_formatter(plain)
-            axis.set_minor_formatter(plain if math.log10(lim[1] / lim[0]) < 1.5 else NullFormatter())
-        a.tick_params(labelsize=8, which="both")
-        a.legend(fontsize=8)
-    fig.suptitle(f"g = {out['g']:g}, n_max = {nm}, regime {out['regime']}")
-    fig.tight_layout()
-    if path is not None:
-        fig.savefig(path, dpi=110)
-    return fig
 
 
 def _emit(text):
@@ -470,6 +479,7 @@ def main(argv=None):
                      material=args.material, **{k: getattr(args, k) for k in QUANTITIES})
         if args.plot:
             plot(result, args.plot)
+            print(f"wrote {args.plot}", file=sys.stderr)
     except (ValueError, OSError) as e:
         parser.exit(2, f"{PROG}: error: {e}\n")
     except ConvergenceError as e:

@@ -228,8 +228,8 @@ def test_commands_write_nothing(installed):
 
 NUMERICS_SECTIONS = [
     "FFT normalisation", "Exact dealiasing", "Noise", "rfft layout weights", "Shells and classes",
-    "Lattice sums", "Time-step bias", "Control variate for the slowest modes", "Gradient flow and equilibrium",
-    "Continuous equation",
+    "Lattice sums", "Screened solve tolerance", "Time-step bias", "Coupled time-step levels", "Control variate for the slowest modes",
+    "Gradient flow and equilibrium", "Continuous equation", "Memory", "Measured costs and variances",
 ]
 
 

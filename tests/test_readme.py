@@ -115,17 +115,7 @@ def test_report_md_states_the_table_numbers(shell1):
                 assert float(f"{shell1[g][i]:.{digits}g}") == float(p), (g, theory, p, shell1[g][i])
 
 
-# --------------------------------------------------------------------------- the sample output
-def test_sample_output_is_what_sce_solve_prints():
-    block = re.search(r"```text\n\$ python -m sce.solve --g 0.1 --nmax 20\n(.*?)```", README, re.S)
-    assert block
-    out = _run("-m", "sce.solve", "--g", "0.1", "--nmax", "20").splitlines()
-    timing = re.compile(r"\d+\.\d+ s\b")
-    out_norm = [timing.sub("T s", x) for x in out]
-    shown = [x for x in block.group(1).splitlines() if x.strip() and "..." not in x]
-    assert len(shown) >= 10
-    for x in shown:
-        assert timing.sub("T s", x) in out_norm, x
+# the sample output block is compared line by line in tests/sce/test_cli.py
 
 
 # --------------------------------------------------------------------------- JSON keys and options

@@ -19,9 +19,9 @@ Layers (nothing imports from a layer above it):
 from .api import (BATCH_POINTS, ModeStatistics, SimulationResult, SimulationSpec, Statistics, build_spec,
                   coarse_dt, simulate)
 from .engine.integrators import BlowUpError
-from .io import HDF5_SUFFIXES
+from .io import HDF5_SUFFIXES, load
 from .sampling import SampleResult, StaticStatistics, load_states, sample
 
 __all__ = ["simulate", "SimulationSpec", "SimulationResult", "Statistics", "ModeStatistics", "build_spec",
            "coarse_dt", "BlowUpError", "HDF5_SUFFIXES", "BATCH_POINTS"]
-__all__ += ["sample", "SampleResult", "StaticStatistics", "load_states"]
+__all__ += ["sample", "SampleResult", "StaticStatistics", "load_states", "load"]

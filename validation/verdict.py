@@ -4,13 +4,16 @@ Runs the simulator (eq:langevin equ nondim, `validation.simulate`; box lattice, 
 dealiasing, ETD1 with the SCE linear operator) at n_max = 8 for each g, extrapolates the static
 Γ_stat = 1/(2⟨|ξ|²⟩) per shell (eq:Gamma static; shell k = round|n| = k over the full plane,
 docs/numerics.md, "Shells and classes") to dt → 0, and compares it with the two lattice theories
-on the same modes (`validation.bridge.lattice_theories`):
+on the same modes (`validation.bridge.lattice_theories`), one per theory registered in
+`sce.theories.THEORIES` when the verdict runs; the built-in ones:
 
 * SCE  — eq:disc integ eq, ``sce.lattice.solve_lattice(g, nmax, "box").shell``;
 * SCSA — the RPA-screened equations, ``sce.screened.solve_screened_lattice``.
 
 Both ``.shell`` values are the harmonic mean of Γ_n over the shell, which is what the
-simulation's shell-averaged structure factor measures.
+simulation's shell-averaged structure factor measures. Results, JSON and tables hold one entry
+per theory, keyed by its registry name (``sce``, ``scsa``: the JSON keys ``sce``, ``ratio_sce``,
+``z_sce``, ...); tables and ``closer`` show its label.
 
 Time-step bias (docs/numerics.md, "Time-step bias"): ETD1 with the nonlinear term explicit has
 an O(dt) bias of Γ_stat. Each g is run at ``levels`` time steps dt_j = h·2^j (j = 0..levels−1;
@@ -25,11 +28,12 @@ which removes the O(dt) term.  With levels = 3 the coarser pair gives a second e
 O(dt²) error of Γ_0 is −2bh² = (Γ_0' − Γ_0)/3, reported as ``curvature`` (with its error) so
 the claim "the extrapolation is good to within its error" is itself checked by the data.
 
-Verdict per shell: ratios sim/SCE and sim/SCSA with errors (the theories are exact numbers:
+Verdict per shell: ratios sim/theory with errors (the theories are exact numbers:
 σ(ratio) = σ_0/Γ_theory), deviations z = (sim − theory)/σ_0, the closer theory, and whether
-the preference is significant at 2σ: the simulation is on the SCSA side of the midpoint
-(Γ_SCE + Γ_SCSA)/2 by z_mid = (Γ_0 − mid)·sign(Γ_SCSA − Γ_SCE)/σ_0 (> 0: SCSA closer); the
-preference is significant when |z_mid| > 2.
+the preference is significant at 2σ. The preference is between the two theories closest to the
+simulation, A and B in registry order (with the two built-in theories: A = SCE, B = SCSA): the
+simulation is on B's side of the midpoint (Γ_A + Γ_B)/2 by z_mid = (Γ_0 − mid)·sign(Γ_B − Γ_A)/σ_0
+(> 0: B closer); the preference is significant when |z_mid| > 2.
 
 Dynamics: the simulator's fitted Γ_dyn (least squares of ln C over the stated window
 fit_window[0]/Γ_stat <= t <= fit_window[1]/Γ_stat, jackknife errors), per shell and per exact
@@ -48,7 +52,7 @@ CLI::
 
     python -m validation verdict [--g 0.05,0.5] [--nmax 8] [--workers 2] [--quick]
         [--time T[,T2]] [--realizations R] [--dt H] [--levels 3] [--seed S] [--classes] [--json]
-        [--out FILE.json] [--from-json FILE.json]
+        [--out FILE.json] [--from-json FILE.json] [--no-progress]
 
 prints markdown tables (``--json``: one JSON document).  ``--quick`` is a seconds-long smoke run.
 """
@@ -59,48 +63,82 @@ import json
 import math
 import sys
 import time as _time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from sce.cli_util import ArgumentParser, dumps, json_value, number_list
+from sce import theories as _registry
+from sce.cli_util import INTERRUPTED, ArgumentParser, HelpFormatter, dumps, json_value, number_list
 
 from .api import coarse_dt, simulate
 from .bridge import lattice_theories, theory_dynamic
 from .engine.lattice import CompactLattice
 from .richardson import richardson
 
-__all__ = ["REAL_TIME", "verdict_from_dict", "compare", "run_verdict", "GVerdict", "Verdict",
-           "REAL_SETTINGS", "QUICK_SETTINGS", "markdown", "add_arguments", "run", "main"]
+__all__ = ["REAL_TIME", "VERDICT_SEED", "QUICK_SEED", "verdict_from_dict", "compare", "run_verdict", "GVerdict",
+           "Verdict", "REAL_SETTINGS", "QUICK_SETTINGS", "static_header", "dyn_header", "markdown", "add_arguments",
+           "run", "main"]
 
 # The settings of the real verdict and of the smoke run.  Real: R = 16
 # realizations (two batches of 8, so two workers are busy) per dt level, 3 levels h, 2h, 4h with h
 # = validation.coarse_dt (the simulator's default rule at γ >= 10), of T = 24 (g = 0.05) and 56
-# (g = 0.5) time units each, i.e. 384 and 896 per level.  g = 0.5 gets more: its h is 4x larger (cheaper) and the two theories differ
-# by only 0.16-5% there, against 10-40% at g = 0.05.  ~15 min on 2 shared cores.  Other g: T = 32.
+# (g = 0.5) time units each, i.e. 384 and 896 per level.  g = 0.5 gets more: its h is 4x larger
+# (cheaper) and the two theories differ less there (their differences and the cost are in
+# docs/numerics.md, "Measured costs and variances").  Other g: T = 32.
 REAL_TIME = {0.05: 24.0, 0.5: 56.0}
 REAL_TIME_OTHER = 32.0
-REAL_SETTINGS = dict(nmax=8, time=None, realizations=16, levels=3, seed=20261213)
-QUICK_SETTINGS = dict(nmax=3, time=0.5, realizations=4, levels=2, seed=1)
+#: the fixed seed of the real verdict (the run its slow test asserts on)
+VERDICT_SEED = 20261213
+#: the fixed seed of the smoke run
+QUICK_SEED = 1
+REAL_SETTINGS = dict(nmax=8, time=None, realizations=16, levels=3, seed=VERDICT_SEED)
+QUICK_SETTINGS = dict(nmax=3, time=0.5, realizations=4, levels=2, seed=QUICK_SEED)
 
 
 # ---------------------------------------------------------------------------------------------
-def compare(sim, err, sce, scsa) -> dict:
-    """Per-entry comparison of a simulated Γ ± σ with the two (exact) theory values.
+def _label(name) -> str:
+    """The display label of a theory key (a key no longer registered: upper-cased)."""
+    try:
+        return _registry.get(name).label
+    except ValueError:
+        return str(name).upper()
 
-    Returns arrays: ratio_sce, ratio_sce_err, ratio_scsa, ratio_scsa_err, z_sce, z_scsa
-    ((sim − theory)/σ), closer ('SCE' | 'SCSA' | '' if undefined), z_mid (> 0: on the SCSA
-    side of the midpoint, in σ) and significant (|z_mid| > 2).
+
+def compare(sim, err, theories, *legacy) -> dict:
+    """Per-entry comparison of a simulated Γ ± σ with exact theory values.
+
+    theories : mapping name -> values (the order is the registry's); ``compare(sim, err, sce, scsa)``
+        with the two built-in theories' values positionally is the older form of the same call.
+
+    Returns arrays: per theory ratio_NAME, ratio_NAME_err and z_NAME ((sim − theory)/σ); closer
+    (the label of the nearest theory, '' if undefined), z_mid (between the two theories nearest
+    to sim, A before B in ``theories``: > 0 on B's side of their midpoint, in σ) and significant
+    (|z_mid| > 2).
     """
-    sim, err, sce, scsa = (np.asarray(x, float) for x in (sim, err, sce, scsa))
+    if not isinstance(theories, Mapping):
+        theories = dict(zip(("sce", "scsa"), (theories, *legacy)))
+    names = list(theories)
+    sim, err = np.asarray(sim, float), np.asarray(err, float)
+    T = np.array([np.broadcast_to(np.asarray(theories[n], float), sim.shape) for n in names])  # (N, ...)
+    out = {}
     with np.errstate(divide="ignore", invalid="ignore"):
-        mid = 0.5 * (sce + scsa)
-        z_mid = (sim - mid) * np.sign(scsa - sce) / err
-        out = dict(ratio_sce=sim / sce, ratio_sce_err=err / sce, ratio_scsa=sim / scsa,
-                   ratio_scsa_err=err / scsa, z_sce=(sim - sce) / err, z_scsa=(sim - scsa) / err,
-                   z_mid=z_mid)
+        for n, t in zip(names, T):
+            out.update({f"ratio_{n}": sim / t, f"ratio_{n}_err": err / t})
+        out.update({f"z_{n}": (sim - t) / err for n, t in zip(names, T)})
+        # the two nearest theories per entry (ties: the earlier registered first; NaN last)
+        near = np.argsort(np.abs(sim[None] - T), axis=0, kind="stable")
+        if len(names) >= 2:
+            ia, ib = np.minimum(near[0], near[1]), np.maximum(near[0], near[1])
+            ga, gb = np.take_along_axis(T, ia[None], 0)[0], np.take_along_axis(T, ib[None], 0)[0]
+            mid = 0.5 * (ga + gb)
+            z_mid = (sim - mid) * np.sign(gb - ga) / err
+        else:
+            z_mid = np.full(sim.shape, np.nan)
+        out["z_mid"] = z_mid
     ok = np.isfinite(sim) & np.isfinite(err) & (err > 0)
-    out["closer"] = np.where(~ok, "", np.where(np.abs(sim - scsa) < np.abs(sim - sce), "SCSA", "SCE"))
+    labels = np.array([_label(n) for n in names])
+    out["closer"] = np.where(~ok, "", labels[near[0]])
     out["significant"] = ok & (np.abs(z_mid) > 2.0)
     return out
 
@@ -114,9 +152,11 @@ class GVerdict:
         wall_seconds).  static : dict with gamma (levels, K) / err per level, gamma0/err0 (the
         Richardson value from the two finest levels), bias_h = Γ(h) − Γ_0 estimate of the finest
         run's O(dt) bias = Γ(2h) − Γ(h) (with error), curvature/curvature_err (levels = 3: the
-        residual O(dt²) error of Γ_0), sce, scsa and the `compare` arrays.  dynamic_shell,
-        dynamic_class : the same for Γ_dyn plus ``extrapolated`` (bool) and the theories' fitted
-        rates.  classes : |n|² of each class, class_shell its round|n|.
+        residual O(dt²) error of Γ_0), per theory NAME its values (key NAME) and the `compare`
+        arrays.  dynamic_shell, dynamic_class : the same for Γ_dyn plus ``extrapolated`` (bool) and
+        the theories' fitted rates.  classes : |n|² of each class, class_shell its round|n|.
+        theories : the theory names compared, in registry order; theory_residual : name -> the
+        lattice solver's residual.  `theory` gives one theory's numbers as a mapping.
     """
 
     g: float
@@ -130,13 +170,21 @@ class GVerdict:
     dynamic_shell: dict = field(repr=False)
     dynamic_class: dict = field(repr=False)
     theory_residual: dict = field(default_factory=dict)
+    theories: tuple = ("sce", "scsa")
+
+    def theory(self, name, block="static") -> dict:
+        """One theory's numbers in ``block`` ("static", "dynamic_shell", "dynamic_class"): dict(gamma,
+        ratio, ratio_err, z) (gamma: the theory's value, or its like-for-like fitted rate)."""
+        d = getattr(self, block)
+        return dict(gamma=d[name], ratio=d[f"ratio_{name}"], ratio_err=d[f"ratio_{name}_err"], z=d[f"z_{name}"])
 
     def to_dict(self) -> dict:
         """Strict JSON values (sce.cli_util.json_value: NaN -> None, ±inf -> "inf"/"-inf")."""
         return json_value(dict(g=self.g, nmax=self.nmax, fit_window=list(self.fit_window), runs=self.runs,
                          shells=self.shells, classes=self.classes, class_shell=self.class_shell,
                          static=self.static, dynamic_shell=self.dynamic_shell,
-                         dynamic_class=self.dynamic_class, theory_residual=self.theory_residual))
+                         dynamic_class=self.dynamic_class, theory_residual=self.theory_residual,
+                         theories=list(self.theories)))
 
 
 @dataclass(frozen=True)
@@ -171,26 +219,30 @@ def _extrapolate(vals, errs):
     return out
 
 
-def _static_block(G, E, sce, scsa) -> dict:
-    """Per-level static Γ (levels, K) ± E -> extrapolations and the comparison with the theories."""
+def _static_block(G, E, theories) -> dict:
+    """Per-level static Γ (levels, K) ± E -> extrapolations and the comparison with the theories
+    (mapping name -> values)."""
     st = _extrapolate(G, E)
-    st.update(sce=np.asarray(sce, float), scsa=np.asarray(scsa, float))
-    st.update(compare(st["gamma0"], st["err0"], sce, scsa))
+    theories = {n: np.asarray(v, float) for n, v in theories.items()}
+    st.update(theories)
+    st.update(compare(st["gamma0"], st["err0"], theories))
     if "gamma0_quad" in st:
-        q = compare(st["gamma0_quad"], st["err0_quad"], sce, scsa)
+        q = compare(st["gamma0_quad"], st["err0_quad"], theories)
         st.update(z_mid_quad=q["z_mid"], closer_quad=q["closer"], significant_quad=q["significant"])
     return st
 
 
-def _dyn_block(G, E, sce_fit, scsa_fit, dyn_over_stat) -> dict:
-    """Per-level Γ_dyn -> extrapolated where the two finest levels resolve it, else the finest."""
+def _dyn_block(G, E, fits, dyn_over_stat) -> dict:
+    """Per-level Γ_dyn -> extrapolated where the two finest levels resolve it, else the finest;
+    compared with the theories' fitted rates (mapping name -> values)."""
     d = _extrapolate(G, E)
     ext = np.isfinite(d["gamma0"]) & np.isfinite(d["err0"])
     d["extrapolated"] = ext
     d["sim"] = np.where(ext, d["gamma0"], d["gamma"][0])
     d["sim_err"] = np.where(ext, d["err0"], d["err"][0])
-    d["sce"], d["scsa"] = np.asarray(sce_fit, float), np.asarray(scsa_fit, float)
-    d.update(compare(d["sim"], d["sim_err"], d["sce"], d["scsa"]))
+    fits = {n: np.asarray(v, float) for n, v in fits.items()}
+    d.update(fits)
+    d.update(compare(d["sim"], d["sim_err"], fits))
     d["dyn_over_stat"] = np.asarray(dyn_over_stat, float)
     return d
 
@@ -205,24 +257,26 @@ def verdict_from_dict(d: dict) -> Verdict:
     from the stored per-level simulation data and theory values (so a saved run can be re-tabled)."""
     res = []
     for r in d["results"]:
+        names = tuple(r.get("theories", ("sce", "scsa")))  # a document without the list: the two built-ins
         st = r["static"]
-        static = _static_block(_arr(st["gamma"]), _arr(st["err"]), _arr(st["sce"]), _arr(st["scsa"]))
+        static = _static_block(_arr(st["gamma"]), _arr(st["err"]), {n: _arr(st[n]) for n in names})
         dyn = {}
         for name in ("shell", "class"):
             x = r[f"dynamic_{name}"]
-            dyn[name] = _dyn_block(_arr(x["gamma"]), _arr(x["err"]), _arr(x["sce"]), _arr(x["scsa"]),
+            dyn[name] = _dyn_block(_arr(x["gamma"]), _arr(x["err"]), {n: _arr(x[n]) for n in names},
                                    _arr(x["dyn_over_stat"]))
         res.append(GVerdict(g=r["g"], nmax=r["nmax"], fit_window=tuple(r["fit_window"]), runs=r["runs"],
                             shells=np.asarray(r["shells"]), classes=np.asarray(r["classes"]),
                             class_shell=np.asarray(r["class_shell"]), static=static,
                             dynamic_shell=dyn["shell"], dynamic_class=dyn["class"],
-                            theory_residual=r.get("theory_residual", {})))
+                            theory_residual=r.get("theory_residual", {}), theories=names))
     return Verdict(results=res, settings=d["settings"], wall_seconds=d["wall_seconds"])
 
 
 def run_verdict(g_values=(0.05, 0.5), nmax=8, *, time=None, realizations=16, dt=None, levels=3,
-                seed=20261213, workers=2, fit_window=(0.0, 2.0), progress=False) -> Verdict:
-    """Run the simulator at `levels` time steps per g and compare with SCE and SCSA (module doc).
+                seed=VERDICT_SEED, workers=2, fit_window=(0.0, 2.0), progress=False) -> Verdict:
+    """Run the simulator at `levels` time steps per g and compare with every registered theory
+    (module doc).
 
     time : measured duration per realization and per dt level (after the simulator's burn-in
     2/(1+g)); one number, or one per g; None: REAL_TIME per g.
@@ -254,6 +308,7 @@ def run_verdict(g_values=(0.05, 0.5), nmax=8, *, time=None, realizations=16, dt=
     for ig, g in enumerate(g_values):
         h = coarse_dt(g, nmax) if dt is None else float(dt)
         th = lattice_theories(g, nmax)
+        names = th["names"]
         res, runs = [], []
         for j in range(levels):
             run_seed = int(children[ig * levels + j].generate_state(1, np.uint64)[0])
@@ -265,7 +320,7 @@ def run_verdict(g_values=(0.05, 0.5), nmax=8, *, time=None, realizations=16, dt=
                              realizations=r.realizations, seed=run_seed, integrator=r.integrator,
                              operator=r.operator, dealias=r.dealias, wall_seconds=r.elapsed_seconds))
         st = _static_block(np.array([r.shell.gamma_static for r in res]),
-                           np.array([r.shell.gamma_static_err for r in res]), th["sce"], th["scsa"])
+                           np.array([r.shell.gamma_static_err for r in res]), {n: th[n] for n in names})
         fine = res[0]
         dyn = {}
         for name, mat, stats in (("shell", lat.shell_matrix, [r.shell for r in res]),
@@ -273,15 +328,14 @@ def run_verdict(g_values=(0.05, 0.5), nmax=8, *, time=None, realizations=16, dt=
             ref = stats[0].gamma_static
             dyn[name] = _dyn_block(
                 np.array([x.gamma_dynamic for x in stats]), np.array([x.gamma_dynamic_err for x in stats]),
-                theory_dynamic(th["sce_mode"], mat, fine.lags, ref, fit_window),
-                theory_dynamic(th["scsa_mode"], mat, fine.lags, ref, fit_window),
+                {n: theory_dynamic(th[f"{n}_mode"], mat, fine.lags, ref, fit_window) for n in names},
                 # quasi-linearity Γ_dyn/Γ_stat, both measured on the finest run
                 stats[0].gamma_dynamic / ref)
         out.append(GVerdict(g=g, nmax=int(nmax), fit_window=tuple(float(x) for x in fit_window),
                             runs=runs, shells=lat.shells.copy(), classes=lat.classes.copy(),
                             class_shell=lat.class_shell.copy(), static=st, dynamic_shell=dyn["shell"],
                             dynamic_class=dyn["class"],
-                            theory_residual=dict(sce=th["sce_residual"], scsa=th["scsa_residual"])))
+                            theory_residual={n: th[f"{n}_residual"] for n in names}, theories=names))
     settings = dict(g=g_values, nmax=int(nmax), time=times, realizations=int(realizations),
                     dt=dt, levels=levels, seed=int(seed), workers=int(workers),
                     fit_window=list(fit_window), lattice="box", dealias="exact", integrator="etd")
@@ -295,10 +349,25 @@ def _pm(x, e, nd=4):
     return f"{x:.{nd}g} ± {e:.2g}" if math.isfinite(e) else f"{x:.{nd}g}"
 
 
-STATIC_HEADER = ["k", "Γ_stat(sim, dt→0)", "Γ(h)", "bias(h)/σ", "Γ_SCE", "Γ_SCSA", "sim/SCE",
-                 "sim/SCSA", "z_SCE", "z_SCSA", "closer", "z_mid", "2σ", "3-pt Γ_0", "z_mid(3-pt)"]
-DYN_HEADER = ["{key}", "Γ_dyn(sim)", "dt→0", "Γ_dyn/Γ_stat(h)", "SCE fit", "SCSA fit", "sim/SCE",
-              "sim/SCSA", "z_SCE", "z_SCSA", "closer", "z_mid", "2σ"]
+def _per_theory(labels, *forms):
+    return [f.format(L) for f in forms for L in labels]
+
+
+def static_header(labels) -> list:
+    """The static table's columns for theories with these labels (one column per theory and quantity)."""
+    return (["k", "Γ_stat(sim, dt→0)", "Γ(h)", "bias(h)/σ"] + _per_theory(labels, "Γ_{}", "sim/{}", "z_{}")
+            + ["closer", "z_mid", "2σ", "3-pt Γ_0", "z_mid(3-pt)"])
+
+
+def dyn_header(labels) -> list:
+    """The dynamic table's columns ("{key}": k or |n|²)."""
+    return (["{key}", "Γ_dyn(sim)", "dt→0", "Γ_dyn/Γ_stat(h)"] + _per_theory(labels, "{} fit", "sim/{}", "z_{}")
+            + ["closer", "z_mid", "2σ"])
+
+
+#: the columns with the two built-in theories
+STATIC_HEADER = static_header(("SCE", "SCSA"))
+DYN_HEADER = dyn_header(("SCE", "SCSA"))
 
 
 def _row(cells):
@@ -309,7 +378,10 @@ def markdown(v: Verdict, classes: bool = False) -> str:
     """The verdict as markdown: per g, the static table, the dynamic shell table (and classes)."""
     L = []
     s = v.settings
-    L.append(f"# Verdict: simulation vs SCE vs SCSA (n_max = {s['nmax']}, box, exact dealiasing, "
+    names = v.results[0].theories if v.results else ("sce", "scsa")
+    tlabels = [_label(n) for n in names]
+    static_hdr, dyn_hdr = static_header(tlabels), dyn_header(tlabels)
+    L.append(f"# Verdict: simulation vs {' vs '.join(tlabels)} (n_max = {s['nmax']}, box, exact dealiasing, "
              f"ETD1/SCE operator)")
     times = ", ".join(f"{x:g}" for x in s["time"])
     L.append(f"R = {s['realizations']} realizations x T = {times} (per g) per dt level, {s['levels']} levels "
@@ -326,16 +398,13 @@ def markdown(v: Verdict, classes: bool = False) -> str:
         L.append("")
         L.append("Static Γ_stat per shell:")
         L.append("")
-        L.append(_row(STATIC_HEADER))
-        L.append(_row(["---"] * len(STATIC_HEADER)))
+        L.append(_row(static_hdr))
+        L.append(_row(["---"] * len(static_hdr)))
         for i, k in enumerate(r.shells):
             L.append(_row([
                 str(k), _pm(st["gamma0"][i], st["err0"][i], 5), _pm(st["gamma"][0][i], st["err"][0][i], 5),
-                f"{st['bias_h'][i] / st['bias_h_err'][i]:+.2f}",
-                f"{st['sce'][i]:.5g}", f"{st['scsa'][i]:.5g}",
-                f"{st['ratio_sce'][i]:.4f} ± {st['ratio_sce_err'][i]:.4f}",
-                f"{st['ratio_scsa'][i]:.4f} ± {st['ratio_scsa_err'][i]:.4f}",
-                f"{st['z_sce'][i]:+.1f}", f"{st['z_scsa'][i]:+.1f}", st["closer"][i],
+                f"{st['bias_h'][i] / st['bias_h_err'][i]:+.2f}"]
+                + _theory_cells(st, names, i, 5, 4) + [st["closer"][i],
                 f"{st['z_mid'][i]:+.1f}", "yes" if st["significant"][i] else "no"]
                 + ([_pm(st["gamma0_quad"][i], st["err0_quad"][i], 5), f"{st['z_mid_quad'][i]:+.1f}"]
                    if "gamma0_quad" in st else ["", ""])))
@@ -348,7 +417,7 @@ def markdown(v: Verdict, classes: bool = False) -> str:
                      f"{r.fit_window[1]:g}/Γ_stat; theories: C_n = exp(−Γ_n t) averaged and fitted alike; "
                      f"dt→0 = 'yes' if Richardson-extrapolated, else the finest run):")
             L.append("")
-            hdr = [DYN_HEADER[0].format(key=key)] + DYN_HEADER[1:]
+            hdr = [dyn_hdr[0].format(key=key)] + dyn_hdr[1:]
             L.append(_row(hdr))
             L.append(_row(["---"] * len(hdr)))
             for i, k in enumerate(labels):
@@ -357,18 +426,27 @@ def markdown(v: Verdict, classes: bool = False) -> str:
                     continue
                 L.append(_row([
                     str(k), _pm(d["sim"][i], d["sim_err"][i]), "yes" if d["extrapolated"][i] else "no",
-                    f"{d['dyn_over_stat'][i]:.3f}",
-                    f"{d['sce'][i]:.4g}", f"{d['scsa'][i]:.4g}",
-                    f"{d['ratio_sce'][i]:.3f} ± {d['ratio_sce_err'][i]:.3f}",
-                    f"{d['ratio_scsa'][i]:.3f} ± {d['ratio_scsa_err'][i]:.3f}",
-                    f"{d['z_sce'][i]:+.1f}", f"{d['z_scsa'][i]:+.1f}", d["closer"][i],
+                    f"{d['dyn_over_stat'][i]:.3f}"]
+                    + _theory_cells(d, names, i, 4, 3) + [d["closer"][i],
                     f"{d['z_mid'][i]:+.1f}", "yes" if d["significant"][i] else "no"]))
     L.append("")
-    L.append("z = (sim − theory)/σ; z_mid > 0: the simulation lies on the SCSA side of the midpoint of the "
-             "two theories (SCSA closer), < 0: SCE side; '2σ' = |z_mid| > 2. bias(h)/σ = (Γ(2h) − Γ(h))/σ, "
+    if len(tlabels) == 2:
+        side = (f"z_mid > 0: the simulation lies on the {tlabels[1]} side of the midpoint of the two theories "
+                f"({tlabels[1]} closer), < 0: {tlabels[0]} side")
+    else:
+        side = ("z_mid: the midpoint statistic of the two theories nearest to the simulation, > 0 on the side "
+                "of the later-listed one")
+    L.append(f"z = (sim − theory)/σ; {side}; '2σ' = |z_mid| > 2. bias(h)/σ = (Γ(2h) − Γ(h))/σ, "
              "the finest run's O(dt) bias in units of its error. 3-pt Γ_0 = (8Γ(h) − 6Γ(2h) + Γ(4h))/3 "
              "(exact to O(dt²); larger error), z_mid(3-pt) its midpoint statistic.")
     return "\n".join(L)
+
+
+def _theory_cells(d, names, i, nd_value, nd_ratio) -> list:
+    """Row i's theory columns of block d: the values, then sim/theory ± error, then z, per theory."""
+    return ([f"{d[n][i]:.{nd_value}g}" for n in names]
+            + [f"{d[f'ratio_{n}'][i]:.{nd_ratio}f} ± {d[f'ratio_{n}_err'][i]:.{nd_ratio}f}" for n in names]
+            + [f"{d[f'z_{n}'][i]:+.1f}" for n in names])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -377,20 +455,30 @@ DESCRIPTION = "Simulation vs first-order SCE vs screened SCSA per shell."
 
 def add_arguments(p: argparse.ArgumentParser):
     """The verdict's options on parser p (the `validation` CLI's subcommand, or its own)."""
-    p.add_argument("--g", type=number_list, default=[0.05, 0.5], help="comma-separated g values")
-    p.add_argument("--nmax", type=int, default=None)
-    p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--quick", action="store_true", help="a seconds-long smoke run (n_max = 3 unless given)")
+    r, q = REAL_SETTINGS, QUICK_SETTINGS
+    p.add_argument("--g", type=number_list, default=[0.05, 0.5], help="comma-separated g values (default: 0.05,0.5)")
+    p.add_argument("--nmax", type=int, default=None,
+                   help=f"modes |n_x|,|n_y| <= n_max (default: {r['nmax']}; {q['nmax']} with --quick)")
+    p.add_argument("--workers", type=int, default=2, help="processes (results do not depend on it)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"a seconds-long smoke run (n_max = {q['nmax']}, time {q['time']:g}, {q['realizations']} "
+                        f"realizations, {q['levels']} levels, seed {q['seed']}, unless given)")
     p.add_argument("--time", type=number_list, default=None,
-                   help="duration per realization and dt level: one value or one per g (comma-separated)")
-    p.add_argument("--realizations", type=int, default=None)
+                   help="duration per realization and dt level: one value or one per g (comma-separated; default: "
+                        f"per g, {', '.join(f'{t:g} at g = {g:g}' for g, t in REAL_TIME.items())}, "
+                        f"{REAL_TIME_OTHER:g} otherwise)")
+    p.add_argument("--realizations", type=int, default=None,
+                   help=f"independent realizations per run (default: {r['realizations']}; {q['realizations']} with --quick)")
     p.add_argument("--dt", type=float, default=None, help="finest dt h (default: the largest power of 2 <= 0.1/Gamma_nl)")
-    p.add_argument("--levels", type=int, default=None, help="dt levels h, 2h, 4h, ... (>= 2)")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--levels", type=int, default=None,
+                   help=f"dt levels h, 2h, 4h, ... (>= 2; default: {r['levels']}; {q['levels']} with --quick)")
+    p.add_argument("--seed", type=int, default=None,
+                   help=f"root seed of the runs (default: {r['seed']}; {q['seed']} with --quick)")
     p.add_argument("--classes", action="store_true", help="also print the per-|n|² dynamic table")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--out", default=None, help="also write the JSON document to this file")
-    p.add_argument("--progress", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON document instead of markdown tables")
+    p.add_argument("--out", default=None, metavar="FILE", help="also write the JSON document to this file")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--progress", action="store_true", help=argparse.SUPPRESS)  # the former spelling: the default now
     p.add_argument("--from-json", default=None, metavar="FILE",
                    help="re-table a saved run (--out/--json) instead of simulating")
 
@@ -424,7 +512,7 @@ def run(a) -> int:
         t = t[0]
     v = run_verdict(a.g, base["nmax"], time=t, realizations=base["realizations"],
                     dt=a.dt, levels=base["levels"], seed=base["seed"], workers=a.workers,
-                    progress=a.progress)
+                    progress=not a.no_progress)
     if a.out:
         with open(a.out, "w") as fh:
             fh.write(dumps(v.to_dict()))
@@ -437,13 +525,15 @@ def run(a) -> int:
 
 def main(argv=None) -> int:
     """``python -m validation.verdict`` (the same as ``python -m validation verdict``)."""
-    p = ArgumentParser(prog="python -m validation.verdict", description=DESCRIPTION)
+    p = ArgumentParser(prog="python -m validation.verdict", description=DESCRIPTION, formatter_class=HelpFormatter)
     add_arguments(p)
     a = p.parse_args(argv)
     try:
         return run(a)
     except ValueError as e:
         p.error(str(e))
+    except KeyboardInterrupt:
+        p.exit(INTERRUPTED, f"{p.prog}: interrupted; the verdict keeps no checkpoint: a rerun starts over\n")
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ Lambda_n integrated exactly, including the exact Ornstein-Uhlenbeck noise increm
     (docs/numerics.md, "Time-step bias"). Any Lambda gives a consistent scheme (same dt -> 0
     limit); the zero mode has Lambda_0 = 0 (a random walk, eq: zeroth mode equ).
     Default dt rule: the largest power of 2 <= C(gamma) / Gamma_nl, Gamma_nl the largest nonlinear
-    (explicit) rate on the lattice, gamma = g nmax (eq:gamma definition), and
+    (explicit) rate on the lattice, gamma = g nmax (g of eq:g definition), and
         C(gamma) = C_ETD * clip((gamma / GAMMA_REF)^(1/3), 1/4, 1),   C_ETD = 0.1, GAMMA_REF = 10
     for operator='sce' (C_ETD_BARE = 0.01 for 'bare'). Why gamma: the explicit part is the
     fluctuation of the FvK force about its SCE mean, and it grows relative to the linear rate as
@@ -99,6 +99,7 @@ class Euler:
         self.model, self.dt = model, float(dt)
         self.sqdt = math.sqrt(self.dt)
         self.noise_amplitude = np.full(np.shape(model.rate), self.sqdt)  # the increment is noise_amplitude * w
+        self.noise_rate = np.zeros(np.shape(model.rate))  # a plain Wiener increment (noise.substep_weights)
 
     @staticmethod
     def default_dt(g, nmax, gamma_max, gamma_nl, operator="bare"):
@@ -146,6 +147,7 @@ class ETD:
         self.phi1 = phi
         self.sigma = np.sqrt(s2)
         self.noise_amplitude = self.sigma  # the increment is noise_amplitude * w
+        self.noise_rate = lam  # its OU rate (noise.substep_weights)
         # R = N + (Lambda - g|n|^4) xi, so e^{-x} xi + phi1 R = A xi + phi1 N: one factor for the xi terms
         self.A = self.E1 + self.phi1 * (lam - model.rate)
         self._consts = HostConstants(A=self.A, phi1=self.phi1, sigma=self.sigma)

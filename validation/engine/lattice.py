@@ -15,6 +15,8 @@ map from it to this layout (docs/numerics.md, "rfft layout weights").
 Shells and classes (docs/numerics.md, "Shells and classes"): shell k = modes with round(|n|) = k
 over the full plane, k = 1..nmax (corner modes with round(|n|) > nmax belong to no shell).
 Classes: modes sharing the exact integer |n|^2 (they share Gamma up to lattice anisotropy).
+Their averages are `Averaging` operators: each mode belongs to at most one row, so they are stored
+by index (a CSR matrix with one entry per mode), memory and work proportional to the modes.
 
 `gamma_sce` is the discrete SCE Γ_n of eq:disc integ eq on this lattice (solved by
 ``sce.lattice.solve_lattice``, box lattice): the ETD linear operator, the initial variance
@@ -26,6 +28,7 @@ from dataclasses import dataclass
 from functools import cached_property, lru_cache
 
 import numpy as np
+import scipy.sparse as sp
 
 from sce.lattice import solve_lattice
 
@@ -98,9 +101,9 @@ class CompactLattice:
         return np.arange(1, self.nmax + 1)
 
     @cached_property
-    def shell_matrix(self) -> np.ndarray:
-        """(nshells, nmodes) matrix of normalised full-plane weights: row k averages shell k."""
-        return self._average_matrix(self.shell_index.ravel(), self.shells)
+    def shell_matrix(self) -> "Averaging":
+        """(nshells, nmodes) averaging of normalised full-plane weights: row k averages shell k."""
+        return self._average_matrix(self.shell_index.ravel() - 1, self.nmax)
 
     # --- exact |n|^2 classes ------------------------------------------------------------
     @cached_property
@@ -109,26 +112,31 @@ class CompactLattice:
         return np.unique(self.n2[self.nonzero]).astype(int)
 
     @cached_property
-    def class_matrix(self) -> np.ndarray:
-        """(nclasses, nmodes) matrix of normalised weights: row c averages class c."""
-        idx = self.n2.astype(int).ravel().copy()
-        idx[0] = 0
-        return self._average_matrix(idx, self.classes)
+    def class_matrix(self) -> "Averaging":
+        """(nclasses, nmodes) averaging of normalised weights: row c averages class c."""
+        n2 = self.n2.astype(int).ravel()
+        row = np.searchsorted(self.classes, n2)
+        row[0] = -1  # n = 0 is in no class
+        return self._average_matrix(row, self.classes.size)
 
     @cached_property
     def class_shell(self) -> np.ndarray:
         """round(sqrt(|n|^2)) of each class (its shell; may exceed nmax for corners)."""
         return np.rint(np.sqrt(self.classes)).astype(int)
 
-    def _average_matrix(self, labels: np.ndarray, values: np.ndarray) -> np.ndarray:
+    def _average_matrix(self, row: np.ndarray, nrows: int) -> "Averaging":
+        """The averaging whose row r < nrows holds the modes with ``row == r`` (-1: in no row), each
+        with its full-plane weight divided by the row's total."""
         w = self.weight.ravel()
-        a = (labels[None, :] == values[:, None]) * w[None, :]
-        return a / a.sum(axis=1, keepdims=True)
+        mode = np.flatnonzero((row >= 0) & (w > 0))
+        r = row[mode]
+        total = np.bincount(r, weights=w[mode], minlength=nrows)
+        m = sp.csr_array((w[mode] / total[r], (r, mode)), shape=(nrows, w.size))
+        return Averaging(m)
 
     def shell_counts(self) -> np.ndarray:
         """Number of full-plane modes in each shell."""
-        w = self.weight.ravel()
-        return np.array([w[self.shell_index.ravel() == k].sum() for k in self.shells])
+        return np.bincount(self.shell_index.ravel(), weights=self.weight.ravel(), minlength=self.nmax + 1)[1:]
 
     def from_full_plane(self, full: np.ndarray, zero: float = 0.0) -> np.ndarray:
         """A full-plane array indexed [n_x + nmax, n_y + nmax] (``sce.kernel.Lattice``) in this
@@ -163,6 +171,62 @@ class CompactLattice:
                 out[(nx, c)] = xi[r, c]
                 out[(-nx, -c)] = np.conj(xi[r, c])
         return out
+
+
+class Averaging:
+    """A shell or class averaging (rows: averages, columns: modes of the compact layout) stored by
+    index, used like the dense matrix it stands for: ``A @ x`` (x of shape (nmodes,) or (nmodes, P))
+    and ``X @ A.T`` (X of shape (..., nmodes), any leading axes) give the averages; ``A[k]`` and
+    ``A[i:j]`` are dense rows, ``A.sum(axis)`` sums like numpy, ``A.toarray()`` (or ``np.asarray(A)``)
+    is the dense matrix (small lattices only: it is n_max^4 in size).
+
+    ``sparse`` is the scipy CSR (or, transposed, CSC) matrix; products go through it, so each
+    average sums its own entries only, in mode order.
+    """
+
+    __array_ufunc__ = None  # numpy defers ``ndarray @ A`` to ``A.__rmatmul__``
+
+    def __init__(self, sparse):
+        self.sparse = sparse
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.sparse.shape
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held: values, column indices and row pointers."""
+        m = self.sparse
+        return int(m.data.nbytes + m.indices.nbytes + m.indptr.nbytes)
+
+    @property
+    def T(self) -> "Averaging":
+        return Averaging(self.sparse.T)
+
+    def __matmul__(self, x):
+        x = np.asarray(x)
+        if x.ndim <= 2:
+            return self.sparse @ x
+        return (self.sparse @ x.reshape(x.shape[0], -1)).reshape((self.shape[0],) + x.shape[1:])
+
+    def __rmatmul__(self, x):
+        x = np.asarray(x)
+        flat = x.reshape(-1, x.shape[-1])
+        out = (self.sparse.T @ flat.T).T  # (A^T X^T)^T = X A: the sparse operand on the left
+        return out.reshape(x.shape[:-1] + (self.shape[1],))
+
+    def __getitem__(self, key) -> np.ndarray:
+        return self.sparse.tocsr()[key].toarray()
+
+    def sum(self, axis=None):
+        return np.asarray(self.sparse.sum(axis=axis))
+
+    def toarray(self) -> np.ndarray:
+        return self.sparse.toarray()
+
+    def __array__(self, dtype=None, copy=None):
+        a = self.toarray()
+        return a if dtype is None else a.astype(dtype)
 
 
 @lru_cache(maxsize=32)

@@ -32,7 +32,7 @@ Derived (function `summarize`), errors from the R independent realizations:
   = -1/2 int P d conj(xi_n)/d conj(xi_n) = -1/2  (by parts in Re, Im of xi_n, with
   d/d conj(xi) = (d/dRe + i d/dIm)/2 so d conj(xi)/d conj(xi) = 1). Dividing by <|xi_n|^2>:
   -dC_n/dt(0+) = 1/(2 <|xi_n|^2>) = Gamma_stat,n exactly. The simulation
-  reproduces it within its statistical and O(dt) error (tests/test_validation_measure.py).
+  reproduces it within its statistical and O(dt) error (tests/validation/engine/test_validation_measure.py).
 """
 from __future__ import annotations
 

@@ -198,3 +198,40 @@ def gaussian_field(rng: np.random.Generator, lattice: CompactLattice, variance: 
     """A Hermitian Gaussian field with E|xi_n|^2 = variance_n (used for initial conditions)."""
     w = unit_noise(rng, lattice, 1)[0]
     return w * np.sqrt(variance)
+
+
+def substep_weights(rate, dt: float, k: int) -> np.ndarray:
+    """Weights c (k, *rate.shape) that make one unit increment of a step dt from the k unit
+    increments w_1..w_k of its substeps h = dt/k (coupled time-step levels: `coarse_unit_noise`).
+
+    For the OU part of a step with linear rate λ (ETD's operator; λ = 0 for Euler, whose noise is
+    a plain Wiener increment) the exact noise of the step dt is Σ_j e^{-λh(k-j)} s_h w_j with
+    s_h² = (1 − e^{-2λh})/(2λ), of variance s_dt² = (1 − e^{-2λdt})/(2λ); the step expects it as
+    s_dt w, so c_j = e^{-λh(k-j)} s_h / s_dt (Σ c_j² = 1; 1/√k at λ = 0)."""
+    lam = np.asarray(rate, float)
+    h = float(dt) / k
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(lam > 0, np.expm1(-2.0 * lam * h) / np.expm1(-2.0 * lam * float(dt)), 1.0 / k)
+    j = np.arange(1, k + 1, dtype=float).reshape((k,) + (1,) * lam.ndim)
+    return np.exp(-lam * h * (k - j)) * np.sqrt(ratio)
+
+
+def coarse_unit_noise(w, weights):
+    """Unit increments (block, B, ...) of a coarse step from the k fine increments of each, w
+    (k block, B, ...) in time order, with `substep_weights` (k, ...) as an array of w's namespace:
+    w_c = Σ_j c_j w_j (the one place the levels' noise is combined)."""
+    xp = namespace(w)
+    k = weights.shape[0]
+    w = xp.reshape(w, (w.shape[0] // k, k) + tuple(w.shape[1:]))
+    return xp.sum(w * xp.reshape(weights, (k, 1) + tuple(weights.shape[1:])), axis=1)
+
+
+def unit_noise_levels(rngs, lattice: CompactLattice, block: int, weights=None, backend: Backend | None = None):
+    """`unit_noise_batch` for a run whose steps are k = len(weights) substeps of a finer level:
+    k consecutive blocks of the finer level's numbers (the same calls on the same streams as that
+    level's run makes), combined by `coarse_unit_noise`; weights None: `unit_noise_batch` itself."""
+    if weights is None:
+        return unit_noise_batch(rngs, lattice, block, backend)
+    xp = np if backend is None else backend.xp
+    fine = [unit_noise_batch(rngs, lattice, block, backend) for _ in range(weights.shape[0])]
+    return coarse_unit_noise(xp.concat(fine, axis=0), weights)

@@ -33,6 +33,7 @@ import io
 import json
 import os
 import shutil
+import signal
 import sys
 import tempfile
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, wait
@@ -40,7 +41,8 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor, wait
 import numpy as np
 from tqdm import tqdm
 
-__all__ = ["InlineExecutor", "make_executor", "run_tasks", "progress_bar", "CorruptFileError", "write_atomic", "write_checked",
+__all__ = ["InlineExecutor", "make_executor", "process_pool", "run_tasks", "progress_bar", "log_line", "note_written", "resumed",
+           "CorruptFileError", "write_atomic", "write_checked",
            "read_checked", "save_arrays", "load_arrays", "directory_lock", "remove_checkpoint"]
 
 _MAGIC = b"sce-checked-1"
@@ -61,15 +63,50 @@ class InlineExecutor(Executor):
 
 
 class _Bar(tqdm):
+    """tqdm whose first update after creation or `reset` is the work already done (a resumed run,
+    cached results: the bar starts there, and its rate and ETA count only new work), and whose
+    total grows instead of being overrun."""
+
     # no monitor thread: a thread running while a process pool forks its workers can leave a
     # lock held in them
     monitor_interval = 0
+    _begun = False
+
+    def update(self, n=1):
+        if self.disable:
+            return super().update(n)
+        if not self._begun:
+            self._begun = True
+            if self.n == 0 and n > 0:
+                self.n = self.last_print_n = self.initial = n
+                self._grow()
+                self.refresh()
+                return None
+        if self.total is not None and self.n + n > self.total:
+            self.n += n
+            self._grow()
+            self.n -= n
+        return super().update(n)
+
+    def _grow(self):
+        if self.total is not None and self.n > self.total:
+            self.total = self.n
+
+    def reset(self, total=None):
+        super().reset(total)
+        self.initial, self._begun = 0, False
 
 
 def progress_bar(total: float, label: str, enabled: bool) -> tqdm:
-    """The progress bar on stderr of a run (disabled: no output)."""
+    """The progress bar on stderr of a run (disabled: no output). Its first update is taken as
+    work done before (it starts there); its total grows if the work overruns it."""
     return _Bar(total=total, desc=label, file=sys.stderr, disable=not enabled, leave=False,
                 dynamic_ncols=True, mininterval=0.5)
+
+
+def log_line(line: str):
+    """One line on stderr, on its own line even while a progress bar is drawn (``tqdm.write``)."""
+    tqdm.write(line, file=sys.stderr)
 
 
 def spec_hash(spec) -> str:
@@ -90,14 +127,29 @@ class CorruptFileError(ValueError):
     """A checked file (`write_checked`) whose header, size or sha256 does not match its payload."""
 
 
+def _umask() -> int:
+    # read without changing it where Linux tells it (os.umask sets it: not safe beside threads)
+    with contextlib.suppress(OSError, ValueError, StopIteration), open("/proc/self/status") as f:
+        return int(next(line for line in f if line.startswith("Umask:")).split()[1], 8)
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def write_atomic(path: str, data: bytes):
     """Write data to path so that a reader, or a rerun after a kill at any moment, sees either
     the previous file or the complete new one: a unique temporary file in the same directory,
-    fsync, ``os.replace``, fsync of the directory."""
+    fsync, ``os.replace``, fsync of the directory. The file gets the mode ``open()`` would give
+    it: an existing file's, else 0o666 less the umask."""
     d = os.path.dirname(os.path.abspath(path))
+    try:
+        mode = os.stat(path).st_mode & 0o7777
+    except OSError:
+        mode = 0o666 & ~_umask()
     fd, tmp = tempfile.mkstemp(dir=d, prefix=os.path.basename(path) + ".", suffix=_TMP_SUFFIX)
     try:
         with os.fdopen(fd, "wb") as f:
+            os.fchmod(f.fileno(), mode)
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
@@ -183,6 +235,22 @@ def remove_checkpoint(directory: str):
         return
     with contextlib.suppress(ValueError), directory_lock(directory):
         shutil.rmtree(directory)
+    _WRITTEN.discard(os.path.abspath(directory))
+
+
+#: checkpoint directories this process has written (loading from them again is no resume)
+_WRITTEN: set = set()
+
+
+def note_written(directory: str):
+    """Record that this process wrote checkpoints in directory (see `resumed`)."""
+    _WRITTEN.add(os.path.abspath(directory))
+
+
+def resumed(directory: str) -> bool:
+    """Whether files found in a checkpoint directory come from another (interrupted) process,
+    not from this process's own earlier segments: only then is loading them a resume to report."""
+    return os.path.abspath(directory) not in _WRITTEN
 
 
 def _save_state(path: str, spec, state: dict):
@@ -196,6 +264,7 @@ def _save_state(path: str, spec, state: dict):
         else:
             meta[k] = v
     save_arrays(path, dict(arrays, meta=np.array(json.dumps(meta))))
+    note_written(os.path.dirname(path))
 
 
 def _load_state(path: str, spec) -> dict | None:
@@ -203,7 +272,7 @@ def _load_state(path: str, spec) -> dict | None:
     try:
         z = load_arrays(path)
     except CorruptFileError as e:
-        tqdm.write(f"{e}: recomputing its task from the start", file=sys.stderr)
+        log_line(f"{e}: recomputing its task from the start")
         return None
     meta = json.loads(str(z.pop("meta")))
     if meta.pop("spec_hash") != spec_hash(spec):
@@ -229,15 +298,38 @@ def run_tasks(spec, init, advance, ntasks: int, total: int, segment: int, *,
     None. checkpoint: a directory, held with `directory_lock` for the run.
     """
     with directory_lock(checkpoint) if checkpoint else contextlib.nullcontext():
-        return _run_tasks(spec, init, advance, ntasks, total, segment, executor, checkpoint, on_progress,
-                          stop_after_segments)
+        states = None
+        try:
+            states = _run_tasks(spec, init, advance, ntasks, total, segment, executor, checkpoint, on_progress,
+                                stop_after_segments)
+        finally:
+            if states is None and checkpoint:  # interrupted: a later run on it is a resume
+                _WRITTEN.discard(os.path.abspath(checkpoint))
+        return states
 
 
 def _run_tasks(spec, init, advance, ntasks, total, segment, executor, checkpoint, on_progress,
                stop_after_segments):
     paths = [os.path.join(checkpoint, f"task{i:04d}.ckpt") if checkpoint else None for i in range(ntasks)]
     states = [_load_state(p, spec) if p and os.path.exists(p) else None for p in paths]
-    states = [executor.submit(init, spec, i) if s is None else s for i, s in enumerate(states)]
+    loaded = [i for i, s in enumerate(states) if s is not None]
+    fresh = {}
+    if loaded:
+        # a checkpoint written by an older version of a task lacks fields its state now has: it
+        # cannot resume, so its task is recomputed from the start (one line, as for a damaged
+        # file). Every task's state has the same fields: one initial state tells them.
+        fresh[loaded[0]] = executor.submit(init, spec, loaded[0]).result()
+        for i in loaded:
+            missing = sorted(set(fresh[loaded[0]]) - set(states[i]))
+            if missing:
+                log_line(f"{paths[i]}: written by an older version (no {', '.join(missing)}): "
+                         "recomputing its task from the start")
+                states[i] = None
+    done = sum(-(-s["step"] // segment) for s in states if s is not None)
+    if done and resumed(checkpoint):
+        log_line(f"resuming from {checkpoint}: {done} of {ntasks * -(-total // segment)} segments done")
+    states = [s if s is not None else fresh[i] if i in fresh else executor.submit(init, spec, i)
+              for i, s in enumerate(states)]
     states = [s.result() if isinstance(s, Future) else s for s in states]
     if on_progress:
         on_progress(states)
@@ -270,6 +362,16 @@ def _run_tasks(spec, init, advance, ntasks, total, segment, executor, checkpoint
     return states
 
 
+def _ignore_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def process_pool(workers: int) -> ProcessPoolExecutor:
+    """A process pool whose workers ignore Ctrl-C (SIGINT goes to the whole process group): the
+    driver alone handles it (one line, exit 130), and no worker prints a traceback of its own."""
+    return ProcessPoolExecutor(workers, initializer=_ignore_sigint)
+
+
 def make_executor(workers: int, scheduler: str | None = None, tasks: int | None = None):
     """(executor, closer): a dask.distributed client's executor for `scheduler`, else a process
     pool for workers > 1, else in-process. tasks: the most tasks that will run at once, if known
@@ -284,6 +386,6 @@ def make_executor(workers: int, scheduler: str | None = None, tasks: int | None 
     if tasks is not None:
         workers = min(workers, max(int(tasks), 1))
     if workers > 1:
-        ex = ProcessPoolExecutor(workers)
+        ex = process_pool(workers)
         return ex, lambda: ex.shutdown(cancel_futures=True)
     return InlineExecutor(), lambda: None

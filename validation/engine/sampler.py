@@ -28,9 +28,12 @@ if given). At the end of the burn-in ε is frozen at the geometric mean of the �
 second half, and L with it, so the measured chain is a fixed, exact Markov chain.
 
 Chains: R independent chains seeded by SeedSequence(seed).spawn(R); each chain is one task of
-`validation.engine.runner` (``run_chains``), advanced in segments of trajectories, so numbers do
-not depend on the number of workers. A chain records, per measured trajectory, ⟨|ξ_n|²⟩ sums and
-the shell means of |ξ_n|² (the series for the autocorrelation time, ``integrated_time``).
+`validation.engine.runner` (driven by ``validation.drivers.HMC``), advanced in segments of trajectories, so numbers do
+not depend on the number of workers. A chain records, per measured trajectory, ⟨|ξ_n|²⟩ sums,
+the shell means of |ξ_n|² (the series for the autocorrelation time, ``integrated_time``, and the
+ESS, MCSE and split-R̂ of `validation.engine.diagnostics`) and the class means as batch means
+(`ClassBatches`: memory bounded however long the chain), averaged on the host by index
+(`validation.engine.lattice.Averaging`).
 
 Cost: a trajectory is L force evaluations; the last one also returns the energy at the end
 point from the same transforms (``FvKModel.drift_and_energy``), so the accept step costs no
@@ -44,8 +47,8 @@ accept uniform are drawn on the host from the chain's generator (numpy: PCG64; o
 the counter-based Philox from the same SeedSequence child, `validation.engine.noise`), and a
 segment's result is numpy on the host (checkpoints too).
 
-spec: a dict with g, nmax, dealias, seed, realizations, eps, nleap, burn_in (trajectories),
-optionally trajectories (``run_chains``), linear, mass ("sce" | "scsa"), tune and backend.
+spec: a mapping (``validation.spec.SampleSpec``, or a dict) with g, nmax, dealias, seed, realizations,
+eps, nleap, burn_in (trajectories), optionally trajectories, linear, mass ("sce" | "scsa"), tune and backend.
 """
 from __future__ import annotations
 
@@ -59,7 +62,7 @@ from .lattice import CompactLattice, gamma_sce
 from .measure import static_statistics
 from .model import FvKModel
 from .noise import gaussian_field, generator_from_state, generator_state, noise_generator, unit_noise
-from .runner import run_tasks
+
 
 #: trajectories per segment of a chain
 SEGMENT = 250
@@ -106,7 +109,7 @@ def _cached_key(g, nmax, dealias, linear, mass) -> tuple:
         mass_n = 4.0 * np.where(lat.nonzero, gam, 1.0)
         v0 = np.where(lat.nonzero, 0.5 / np.where(lat.nonzero, gam, 1.0), 0.0)
         _CACHE[key] = (lat, model, mass_n, v0)
-        _CONSTS[key] = HostConstants(mass=mass_n, sqm=np.sqrt(2.0 * mass_n), shell=lat.shell_matrix)
+        _CONSTS[key] = HostConstants(mass=mass_n, sqm=np.sqrt(2.0 * mass_n))
     return key
 
 
@@ -119,7 +122,7 @@ def _spec_setup(spec: dict):
 
 
 def _chain_consts(spec: dict, backend) -> dict:
-    """mass m_n, sqrt(2 m_n) and the shell matrix of spec's chains as arrays of `backend`."""
+    """mass m_n and sqrt(2 m_n) of spec's chains as arrays of `backend`."""
     return _CONSTS[_cached_key(*_spec_args(spec))](backend.xp, backend.device)
 
 
@@ -199,8 +202,10 @@ def init_chain(spec: dict, r: int) -> dict:
                  var_sum=np.zeros(lat.shape), nsamp=0, accepted=0, seconds=0.0)
     if spec.get("tune", False):
         eps = float(spec["eps"] or EPS_START)
+        ncls = lat.classes.size
         state.update(eps=eps, nleap=int(spec["nleap"] or nleap_rule(eps)), log_eps_sum=0.0, log_eps_n=0,
-                     series=np.zeros((0, lat.nmax)))
+                     series=np.zeros((0, lat.nmax)), class_batches=np.zeros((0, ncls)), class_batch=1,
+                     class_part=np.zeros(ncls), class_part_n=0, class_sq=np.zeros(ncls))
     return state
 
 
@@ -220,6 +225,7 @@ def run_chain(spec: dict, state: dict, ntraj: int) -> dict:
         eps0, L = float(state["eps"]), int(state["nleap"])
         log_sum, log_n = float(state["log_eps_sum"]), int(state["log_eps_n"])
         series = []
+        batches = ClassBatches(state)
     else:
         eps0, L = spec["eps"], spec["nleap"]
     t0 = time.perf_counter()
@@ -251,16 +257,55 @@ def run_chain(spec: dict, state: dict, ntraj: int) -> dict:
             a2 = xp.real(q[0, ...]) ** 2 + xp.imag(q[0, ...]) ** 2
             var_sum += a2
             nsamp += 1
-            if tune:
-                series.append(xp.matmul(c["shell"], xp.reshape(a2, (-1,)))[None, :])
+            if tune:  # the shell and class means of this trajectory, on the host (memory ∝ modes)
+                a2h = to_host(a2).ravel()
+                series.append(lat.shell_matrix @ a2h)
+                batches.add(lat.class_matrix @ a2h)
     backend.synchronize()
     out = dict(r=state["r"], step=traj, q=to_host(q), rng_state=generator_state(rng), var_sum=to_host(var_sum),
                nsamp=nsamp, accepted=acc, seconds=state["seconds"] + time.perf_counter() - t0)
     if tune:
-        new = [to_host(xp.concat(series, axis=0))] if series else []
         out.update(eps=eps0, nleap=L, log_eps_sum=log_sum, log_eps_n=log_n,
-                   series=np.concatenate([state["series"]] + new))
+                   series=np.concatenate([state["series"]] + ([np.stack(series)] if series else [])),
+                   **batches.state())
     return out
+
+
+#: a chain keeps between CLASS_BATCHES and 2 CLASS_BATCHES batch means of its class series
+CLASS_BATCHES = 32
+
+
+class ClassBatches:
+    """A chain's per-trajectory class means of |ξ_n|² kept as batch means (memory: at most
+    2 CLASS_BATCHES rows of the classes, however long the chain) and the sum of their squares.
+
+    Batches hold `class_batch` consecutive trajectories; when 2 CLASS_BATCHES are full,
+    neighbours are merged and the batch size doubles. This depends on the trajectory count
+    only, so a chain cut into segments anywhere keeps the same batches. The mean of batch means
+    is the chain's mean, and the Monte Carlo error of it from the batch series
+    (`validation.engine.diagnostics`) is the batch-means estimate: valid while a batch is longer
+    than the autocorrelation (with ``class_batch = 1``, the series itself)."""
+
+    def __init__(self, state: dict):
+        self.rows = list(state["class_batches"])
+        self.size, self.part, self.n = int(state["class_batch"]), state["class_part"].copy(), int(state["class_part_n"])
+        self.sq = state["class_sq"].copy()
+
+    def add(self, x: np.ndarray):
+        self.sq += x * x
+        self.part += x
+        self.n += 1
+        if self.n == self.size:
+            self.rows.append(self.part / self.size)
+            self.part, self.n = np.zeros_like(self.part), 0
+            if len(self.rows) == 2 * CLASS_BATCHES:
+                self.rows = [0.5 * (a + b) for a, b in zip(self.rows[0::2], self.rows[1::2])]
+                self.size *= 2
+
+    def state(self) -> dict:
+        ncls = self.part.size
+        return dict(class_batches=np.array(self.rows).reshape(-1, ncls), class_batch=self.size,
+                    class_part=self.part, class_part_n=self.n, class_sq=self.sq)
 
 
 def chain_variances(states: list) -> np.ndarray:
@@ -311,14 +356,3 @@ def integrated_time(series: np.ndarray, c: float = 5.0) -> tuple[np.ndarray, np.
     tau = tau_w[w, np.arange(K)]
     tau = np.where(np.isfinite(acf[0]) & (acf[0] > 0), tau, np.nan)
     return tau, tau * np.sqrt(2.0 * (2.0 * (w + 1) + 1.0) / (R * T))
-
-
-def run_chains(spec: dict, executor, *, checkpoint=None, on_progress=None, segment=SEGMENT,
-               stop_after_segments=None) -> dict | None:
-    """All R chains of spec to burn_in + trajectories, summarized (`summarize_chains`); None if
-    stopped by stop_after_segments (testing aid, see `run_tasks`)."""
-    states = run_tasks(spec, init_chain, run_chain, spec["realizations"],
-                       spec["trajectories"] + spec["burn_in"], segment, executor=executor,
-                       checkpoint=checkpoint, on_progress=on_progress,
-                       stop_after_segments=stop_after_segments)
-    return None if states is None else summarize_chains(spec, states)

@@ -33,7 +33,8 @@ import sys
 import time
 
 from sce.analysis import regime
-from sce.cli_util import ArgumentParser, positive_number_list
+from sce.theories import labels
+from sce.cli_util import INTERRUPTED, ArgumentParser, HelpFormatter, output_directory, positive_number_list
 
 from ..bridge import cached_theories
 from ..engine.runner import InlineExecutor, make_executor
@@ -41,7 +42,7 @@ from ..engine.runner import InlineExecutor, make_executor
 from . import cache as RR
 from .analysis import QI_MAX_GDT, GResult, analyse
 from .figures import draw_all, n_cont
-from .plan import EQUILIBRIUM_G, EQUILIBRIUM_REALIZATIONS, FIT_WINDOW, FULL_G, FULL_NMAX, MS_PER_UNIT, QUICK_G, QUICK_NMAX, plan, projected_cost
+from .plan import REPORT_SEED, EQUILIBRIUM_G, EQUILIBRIUM_REALIZATIONS, FIT_WINDOW, FULL_G, FULL_NMAX, MS_PER_UNIT, QUICK_G, QUICK_NMAX, plan, projected_cost
 from .tables import runs_rows, write_tables
 from .text import report_text
 
@@ -51,7 +52,7 @@ __all__ = ["QUICK_G", "QUICK_NMAX", "FULL_G", "FULL_NMAX", "FIT_WINDOW", "QI_MAX
 PROG = "validation.report"
 
 
-def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, seed=2024,
+def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, seed=REPORT_SEED,
                  statics="hmc", progress=True, tiny=False, argv=(), executor=None, equilibrium_g=EQUILIBRIUM_G,
                  equilibrium_realizations=EQUILIBRIUM_REALIZATIONS):
     """Run (or load from DIR/cache) the plan, analyse, draw, write the CSVs and DIR/report.md.
@@ -79,7 +80,7 @@ def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, se
         th, miss, cont = cached_theories(g, nmax, cache, n_cont(nmax))
         missing_all.update(miss)
         results.append(analyse(g, nmax, regime(g, nmax), L, Lm, H, Hm, th, miss, cont, P))
-    names = [nm for nm in ("SCE", "SCSA") if all(nm in gr.theories for gr in results)]
+    names = [nm for nm in labels() if all(nm in gr.theories for gr in results)]
     missing_names = {nm: why for nm, why in missing_all.items() if nm not in names}
     draw_all(outdir, results, names)
     runs_table = runs_rows(runs, got)
@@ -100,7 +101,7 @@ def add_arguments(p):
     p.add_argument("--nmax", type=int, default=None, help=f"cut-off n_max >= 2; default {FULL_NMAX}")
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     p.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
-    p.add_argument("--seed", type=int, default=2024, help="base seed of the realizations (default 2024)")
+    p.add_argument("--seed", type=int, default=REPORT_SEED, help=f"base seed of the realizations (default {REPORT_SEED})")
     p.add_argument("--statics", choices=["hmc", "langevin"], default="hmc",
                    help="sampler of the statics: exact HMC (default) or the Langevin dynamics runs")
     p.add_argument("--equilibrium-from", type=float, default=EQUILIBRIUM_G, metavar="G",
@@ -116,6 +117,9 @@ def add_arguments(p):
     p.add_argument("--scaling", action="store_true",
                    help="the scaling study instead (validation.report.scaling): Γ_stat against n_max, the "
                         "theories' shell-1 error and the exponent η; --nmax then selects one n_max")
+    p.add_argument("--dynamics", action="store_true", help="the dynamics map instead (validation.report.dynamics)")
+    p.add_argument("--levels", type=int, default=None, help="--dynamics: coupled dt levels per cell (>= 2)")
+    p.add_argument("--windows", type=positive_number_list, default=None, help="--dynamics: fit windows, units 1/Γ_stat")
     return p
 
 
@@ -139,9 +143,17 @@ def _print_plan(runs, workers):
 def run(args, argv=()) -> int:
     """Run the report for parsed `args` (see add_arguments); argv is the command line quoted in
     report.md. Returns the exit status: 0, or 2 with a one-line message on stderr."""
+    if not args.dry_run:
+        try:
+            output_directory("--out", args.out)  # before any work, not after it
+        except ValueError as e:
+            return _fail(e)
     if args.scaling:
         from . import scaling
         return scaling.run(args, argv)
+    if args.dynamics:
+        from . import dynamics
+        return dynamics.run(args, argv)
     gs = args.g or (QUICK_G if args.quick or args.tiny else FULL_G)
     nmax = args.nmax or (QUICK_NMAX if args.quick or args.tiny else FULL_NMAX)
     if nmax < 2:
@@ -164,11 +176,23 @@ def run(args, argv=()) -> int:
                      equilibrium_realizations=args.equilibrium_realizations)
     except (ValueError, RuntimeError) as e:
         return _fail(e)
+    sys.stderr.write(f"report written to {os.path.join(args.out, 'report.md')}\n")
     return 0
+
+
+def interrupted_message(args) -> str:
+    """What to say when the report is stopped by Ctrl-C: every finished run is cached, the
+    unfinished ones checkpointed, in DIR/cache/."""
+    return f"interrupted; rerun the same command to resume from {os.path.join(args.out, 'cache')}"
 
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     p = ArgumentParser(prog=PROG, usage="python -m validation.report --out DIR [options]",
-                       description=__doc__.split("\n\n")[0])
-    return run(add_arguments(p).parse_args(argv), argv)
+                       description=__doc__.split("\n\n")[0], formatter_class=HelpFormatter)
+    args = add_arguments(p).parse_args(argv)
+    try:
+        return run(args, argv)
+    except KeyboardInterrupt:
+        sys.stderr.write(f"{PROG}: {interrupted_message(args)}\n")
+        return INTERRUPTED

@@ -35,12 +35,14 @@ from types import SimpleNamespace
 import sce
 
 from .. import sampling
+from ..drivers import HMC_DRIVER, execute as run_driver
 from ..api import build_spec, simulate
 from ..engine import sampler
 from ..engine.lattice import CompactLattice
 from ..engine.runner import (CorruptFileError, load_arrays, progress_bar, read_checked, remove_checkpoint,
-                             run_tasks, save_arrays, write_checked)
+                             save_arrays, write_checked)
 from ..io import flat_record
+from ..spec import SampleSpec
 
 #: bump when the report's cached result format or a run's meaning changes
 CACHE_VERSION = 1
@@ -155,12 +157,19 @@ class ProgressBoard:
         self.total = {k: work_units(r) for r, k in zip(runs, keys)}
         self.done = {k: 0.0 for k in keys}
         self.lock = threading.Lock()
-        self.bar = progress_bar(sum(self.total.values()), "report", enabled)
+        # whole work units; the first update (the cached runs) is where the bar starts
+        self.bar = progress_bar(round(sum(self.total.values())), "report", enabled)
 
     def set(self, key, units):
         with self.lock:
             self.done[key] = min(float(units), self.total[key])
-            self.bar.update(sum(self.done.values()) - self.bar.n)
+            self.bar.update(round(sum(self.done.values())) - self.bar.n)
+
+    def start(self, cached):
+        """Count the cached runs as done at once: the bar starts there (its rate is new work's)."""
+        with self.lock:
+            self.done.update({k: self.total[k] for k in cached})
+            self.bar.update(round(sum(self.done.values())))
 
     def finish(self, key):
         self.set(key, self.total[key])
@@ -176,7 +185,7 @@ def load_result(path: str) -> SimpleNamespace:
     return SimpleNamespace(**{k: (v.item() if v.ndim == 0 else v) for k, v in load_arrays(path).items()})
 
 
-def _cached(cache_dir: str, key: str) -> bool:
+def cached_entry(cache_dir: str, key: str) -> bool:
     """Whether run `key` is in the cache, intact: a truncated or corrupted entry is reported in one
     line on stderr, removed and recomputed, never used."""
     paths = [os.path.join(cache_dir, key + ext) for ext in (".npz", ".json")]
@@ -231,9 +240,10 @@ def _drive_hmc(run, key, cache_dir, executor, board, segment=sampler.SEGMENT, st
     spec = resolved(run)
     per_traj = spec["nleap"]
     t0 = time.perf_counter()
-    out = sampler.run_chains(spec, executor, checkpoint=os.path.join(cache_dir, key + ".ckpt"),
-                             on_progress=lambda sts: board.set(key, sum(s["step"] for s in sts) * per_traj),
-                             segment=segment, stop_after_segments=stop_after)
+    states = run_driver(HMC_DRIVER, spec, executor=executor, checkpoint=os.path.join(cache_dir, key + ".ckpt"),
+                     progress=lambda done: board.set(key, done * per_traj), segment=segment,
+                     stop_after_segments=stop_after)
+    out = None if states is None else sampler.summarize_chains(spec, states)
     if out is None:
         return None
     out["elapsed_seconds"] = time.perf_counter() - t0
@@ -249,14 +259,13 @@ def _drive_sample(run, key, cache_dir, executor, board):
     shell statics, τ_int, acceptance and ε, and ``chain_shell_variance`` (R, n_max)."""
     p = run.p
     R, total = p["chains"], p["burn_in"] + p["trajectories"]
-    spec = dict(g=run.g, nmax=run.nmax, dealias=p["dealias"], linear=False, mass=p["mass"], seed=p["seed"],
-                realizations=R, eps=None, nleap=None, burn_in=p["burn_in"], tune=True, backend="numpy")
+    spec = SampleSpec(g=run.g, nmax=run.nmax, dealias=p["dealias"], linear=False, mass=p["mass"], seed=p["seed"],
+                      realizations=R, eps=None, nleap=None, burn_in=p["burn_in"], tune=True, backend="numpy")
     ck = os.path.join(cache_dir, key + ".ckpt")
     t0 = time.perf_counter()
-    states = run_tasks(spec, sampler.init_chain, sampler.run_chain, R, total, sampling.SEGMENT,
-                       executor=executor, checkpoint=ck,
-                       on_progress=lambda sts: board.set(key, sum(s["step"] for s in sts)))
-    res = sampling._result(spec, states, time.perf_counter() - t0, p["mass"], False)
+    states = run_driver(HMC_DRIVER, spec, executor=executor, checkpoint=ck, total=total, segment=sampling.SEGMENT,
+                     progress=lambda done: board.set(key, done))
+    res = HMC_DRIVER.reduce(spec, states, time.perf_counter() - t0)
     out = dict(shell_labels=res.shell.labels, shell_gamma_static=res.shell.gamma_static,
                shell_gamma_static_err=res.shell.gamma_static_err, tau_int=res.tau_int,
                tau_int_err=res.tau_int_err, acceptance=res.acceptance, eps=res.eps, nleap=res.nleap,
@@ -279,13 +288,13 @@ def execute(runs, cache_dir, executor: Executor, *, parallel=True, progress=True
     # fork while the driver threads run can copy a lock one of them holds into a worker
     executor.submit(int).result()
     keys = [run_key(r) for r in runs]
-    board = ProgressBoard(runs, keys, enabled=progress)
+    cached = [k for k in keys if cached_entry(cache_dir, k)]
     todo = []
     for r, k in zip(runs, keys):
-        if _cached(cache_dir, k):
-            board.finish(k)
-        elif k not in [t[1] for t in todo]:
+        if k not in cached and k not in [t[1] for t in todo]:
             todo.append((r, k))
+    board = ProgressBoard(runs, keys, enabled=progress and bool(todo))  # no bar when nothing runs
+    board.start(cached)
 
     def drive(rk):
         r, k = rk

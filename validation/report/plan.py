@@ -12,10 +12,13 @@ from . import cache as RR
 from ..engine.integrators import tau_max
 from ..engine.lattice import gamma_sce
 
-__all__ = ["QUICK_G", "QUICK_NMAX", "FULL_G", "FULL_NMAX", "FIT_WINDOW", "MS_PER_UNIT", "EQUILIBRIUM_G",
+__all__ = ["REPORT_SEED", "QUICK_G", "QUICK_NMAX", "FULL_G", "FULL_NMAX", "FIT_WINDOW", "MS_PER_UNIT", "EQUILIBRIUM_G",
            "EQUILIBRIUM_REALIZATIONS", "EQUILIBRIUM_DURATION", "EQUILIBRIUM_BATCH", "EQUILIBRIUM_BURN_IN", "PLAIN_GRID_G", "PLAIN_GRID_DT_DIVISOR", "plan",
            "gamma_1", "equilibrium_dynamics", "plain_grid_run", "equilibrium_cost", "projected_cost"]
 
+#: the fixed base seed of the committed report and scaling study (their runs.csv state it per run);
+#: the user-facing simulators default to seed 0 instead
+REPORT_SEED = 2024
 QUICK_G = (0.05, 0.5, 5.0)
 QUICK_NMAX = 8
 FULL_G = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
@@ -36,8 +39,8 @@ MS_PER_UNIT = {"langevin": 1.0, "hmc": 0.5}
 EQUILIBRIUM_G = 0.1
 EQUILIBRIUM_REALIZATIONS = 20
 EQUILIBRIUM_DURATION = 10.0
-#: the most realizations per chunk of an equilibrium run: a batch of 10 costs 0.37 ms per
-#: realization-step at n_max = 20 against 0.40–0.65 ms unbatched (one core, this machine)
+#: the most realizations per chunk of an equilibrium run: batched, a realization-step costs less
+#: than unbatched at n_max = 20 (docs/numerics.md, "Measured costs and variances")
 EQUILIBRIUM_BATCH = 10
 #: the paper's numerical method (forward Euler on the plain 41 × 41 grid, n_max = 20) is run at
 #: these g and its statics compared with the exact equilibrium
@@ -48,7 +51,7 @@ PLAIN_GRID_G = (0.1,)
 PLAIN_GRID_DT_DIVISOR = 4
 
 
-def plan(gs, nmax, *, quick=False, seed=2024, statics="hmc", tiny=False, equilibrium_g=EQUILIBRIUM_G,
+def plan(gs, nmax, *, quick=False, seed=REPORT_SEED, statics="hmc", tiny=False, equilibrium_g=EQUILIBRIUM_G,
          equilibrium_realizations=EQUILIBRIUM_REALIZATIONS):
     """The runs of a report: per g a Langevin run (role "dynamics") and, for statics="hmc", an HMC
     run (role "statics"); in the full report also the paper's plain-grid method at PLAIN_GRID_G

@@ -12,7 +12,8 @@ averaged over the same shells (``validation.bridge.cached_theories``). Writes DI
 the figures ``scaling_error.png`` (each theory's shell-1 error against n_max),
 ``scaling_exponent.png`` (the local exponent) and ``scaling_ratio.png`` (sim/theory per shell), and
 the tables ``scaling_runs.csv``, ``scaling_shells.csv``, ``scaling_eta.csv`` and ``accuracy.csv``
-(columns g, nmax, n, theory, ratio, ratio_err). The runs go one after the other and the report is
+(columns g, nmax, n, theory, ratio, ratio_err), and the finite-size-scaling section of
+``validation.report.fss`` (``eta_estimate.csv``, ``eta_blind.csv``, ``eta_fss.png``). The runs go one after the other and the report is
 rewritten after each, so an interrupted study leaves a report of the finished runs with the others
 marked as missing.
 
@@ -47,6 +48,8 @@ import time
 
 from ..engine.runner import make_executor, read_checked
 from . import cache as RR
+from . import fss
+from .plan import REPORT_SEED
 from .scaling_analysis import (ETA_SCSA, FIT_N_LO, PUBLISHED_ETA, THEORY_ETA, Point, analyse_point,
                                eta_estimate, fit_range, jackknife, local_exponent, theory_shells)
 from .scaling_text import draw, headline, report_text, write_tables
@@ -81,7 +84,7 @@ def run_parameters(g, nmax, quick=False) -> dict:
     return dict(chains=4, trajectories=30, burn_in=15, mass=mass)
 
 
-def study_plan(gs, nmaxs, *, quick=False, seed=2024) -> list:
+def study_plan(gs, nmaxs, *, quick=False, seed=REPORT_SEED) -> list:
     """The runs in the order they are run: the smallest g (the one η is estimated from) at every
     n_max first, then the other g by n_max ascending, so that an interrupted study has finished
     what the η estimate and the small lattices need."""
@@ -99,7 +102,7 @@ def load_points(runs, cache_dir):
     for r in runs:
         p = Point(r.g, r.nmax, r)
         k = RR.run_key(r)
-        if RR._cached(cache_dir, k):
+        if RR.cached_entry(cache_dir, k):
             p.meta = json.loads(read_checked(os.path.join(cache_dir, k + ".json")))
             p.res = RR.load_result(os.path.join(cache_dir, k + ".npz"))
             analyse_point(p, cache_dir)
@@ -117,10 +120,11 @@ def write_report(outdir, runs, gs, nmaxs, argv, elapsed, quick):
     draw(outdir, points, gs, nmaxs)
     with open(os.path.join(outdir, "scaling.md"), "w") as fh:
         fh.write(report_text(points, gs, nmaxs, argv, elapsed, quick))
+    fss.update_page(outdir)   # the finite-size-scaling section, from the tables just written
     return points
 
 
-def build_scaling(outdir, gs, nmaxs, *, quick=False, workers=1, seed=2024, progress=True, argv=(),
+def build_scaling(outdir, gs, nmaxs, *, quick=False, workers=1, seed=REPORT_SEED, progress=True, argv=(),
                   executor=None):
     """Run (or load) every run of the plan one after the other and write the report; except with
     `quick`, the report is rewritten after each run (an interrupted study leaves a report of the
@@ -135,7 +139,7 @@ def build_scaling(outdir, gs, nmaxs, *, quick=False, workers=1, seed=2024, progr
     try:
         for r in runs:
             k = RR.run_key(r)
-            if not RR._cached(cache, k) and not os.path.exists(os.path.join(cache, k + FAILED)):
+            if not RR.cached_entry(cache, k) and not os.path.exists(os.path.join(cache, k + FAILED)):
                 try:
                     RR.execute([r], cache, executor, parallel=False, progress=progress)
                 except (ArithmeticError, RuntimeError, ValueError) as e:  # reported; the others still run

@@ -11,9 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sce import theories as _registry
 from sce.errors import ConvergenceError
-from sce.lattice import solve_lattice
-from sce.screened import solve_screened_lattice
 
 from ..bridge import _source_hash, harmonic_means
 from ..engine.lattice import CompactLattice
@@ -25,8 +24,9 @@ __all__ = ["ETA_SCSA", "THEORY_ETA", "PUBLISHED_ETA", "FIT_N_LO", "local_exponen
 
 #: η of the SCSA, 4/(1 + √15) (Le Doussal & Radzihovsky 1992)
 ETA_SCSA = 4.0 / (1.0 + math.sqrt(15.0))
-#: the theories' own η: the SCE's local exponent tends to 3, the SCSA's to 4 − η_SCSA
-THEORY_ETA = {"SCE": 1.0, "SCSA": ETA_SCSA}
+#: the theories' own η (``sce.theories.Theory.exponent_eta``) by label, as registered at import: the
+#: SCE's local exponent tends to 3, the SCSA's to 4 − η_SCSA. `Point.eta` reads the registry itself.
+THEORY_ETA = {t.label: t.exponent_eta for t in _registry.THEORIES.values()}
 #: published η of this model (2-D sheet, one out-of-plane component, phonons integrated out):
 #: (method, value, error or None, reference)
 PUBLISHED_ETA = (
@@ -93,7 +93,7 @@ def eta_estimate(chain_shell_variance, gamma_err, reference, eta_ref, n_lo, n_hi
 @dataclass
 class Point:
     """One (g, n_max) of the study: the run's result (None if not finished) and the theories'
-    shell values {"SCE": Γ_1..Γ_nmax, "SCSA": ...}."""
+    shell values {label: Γ_1..Γ_nmax} (`theory_shells`)."""
 
     g: float
     nmax: int
@@ -126,40 +126,42 @@ class Point:
         return jackknife(self.res.chain_shell_variance, local_exponent)
 
     def eta(self, ref, wide=False):
-        """η estimate with reference "raw" (Γ_ref = n⁴), "SCE" or "SCSA" (module docstring) over
-        `fit_range` (nmax, wide)."""
+        """η estimate with reference "raw" (Γ_ref = n⁴) or a theory's label, e.g. "SCE" or "SCSA"
+        (module docstring), over `fit_range` (nmax, wide)."""
         n_lo, n_hi = fit_range(self.nmax, wide)
         if ref == "raw":
             reference, eta_ref = np.arange(1, self.nmax + 1, dtype=float) ** 4, 0.0
         else:
-            reference, eta_ref = self.theory[ref], THEORY_ETA[ref]
+            reference, eta_ref = self.theory[ref], _registry.get(ref).exponent_eta
         return eta_estimate(self.res.chain_shell_variance, self.res.shell_gamma_static_err, reference, eta_ref,
                             n_lo, n_hi)
 
 
-def _scsa_solution(g, nmax):
-    """The SCSA on the box; if its Newton solve stalls just above the default max relative residual
-    1e-12 (it does at g = 0.001, n_max = 128), the solve to 1e-10, still far below any statistical
-    error of the study."""
+def _lattice_solution(theory, g, nmax):
+    """A theory's solution on the box; if its Newton solve stalls just above the default max relative
+    residual 1e-12 (the SCSA's does at g = 0.001, n_max = 128), the solve to 1e-10, still far below
+    any statistical error of the study."""
     try:
-        return solve_screened_lattice(g, nmax, "box")
+        return theory.solve_lattice(g, nmax, "box")
     except ConvergenceError:
-        return solve_screened_lattice(g, nmax, "box", tol=1e-10)
+        return theory.solve_lattice(g, nmax, "box", tol=1e-10)
 
 
 def theory_shells(g, nmax, cache_dir) -> dict:
-    """{"SCE": Γ_1..Γ_nmax, "SCSA": ...}: each lattice solution's harmonic mean over the sampler's
-    shells (``validation.bridge.harmonic_means``), cached in cache_dir by g, n_max and the
-    solvers' source hash."""
+    """{label: Γ_1..Γ_nmax} for every theory registered in `sce.theories.THEORIES`: each lattice
+    solution's harmonic mean over the sampler's shells (``validation.bridge.harmonic_means``),
+    cached in cache_dir by g, n_max and the solvers' source hash (a file lacking a registered
+    theory is solved again)."""
     path = os.path.join(cache_dir, f"theory_scaling_{_source_hash()}_{float(g)!r}_{int(nmax)}.npz")
+    labels = _registry.labels()
     try:
         z = load_arrays(path)
-        return {nm: z[nm] for nm in ("SCE", "SCSA")}
-    except (OSError, CorruptFileError):
+        return {nm: z[nm] for nm in labels}
+    except (OSError, CorruptFileError, KeyError):
         pass
     lat = CompactLattice(int(nmax))
-    out = {nm: harmonic_means(lat.from_full_plane(sol.values), int(nmax))[0]
-           for nm, sol in (("SCE", solve_lattice(g, nmax, "box")), ("SCSA", _scsa_solution(g, nmax)))}
+    out = {t.label: harmonic_means(lat.from_full_plane(_lattice_solution(t, g, nmax).values), int(nmax))[0]
+           for t in _registry.THEORIES.values()}
     os.makedirs(cache_dir, exist_ok=True)
     save_arrays(path, out)
     return out

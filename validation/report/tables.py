@@ -7,11 +7,16 @@ import os
 
 from . import cache as RR
 
-__all__ = ["RUNS_HEADER", "write_csv", "runs_rows", "statics_table", "dynamics_table", "largest_table",
+__all__ = ["RUNS_HEADER", "write_csv", "runs_rows", "runs_display", "statics_table", "dynamics_table", "largest_table",
            "plain_grid_table", "write_tables"]
 
-RUNS_HEADER = ["kind", "role", "g", "nmax", "integrator", "dealias", "dt", "steps", "realizations", "seed",
-               "wall_seconds", "version", "key"]
+#: the columns of runs.csv: numbers in numeric columns (empty where a column does not apply),
+#: annotations in their own columns. dt: the Langevin time step; eps: the fixed leapfrog step of an
+#: hmc run (a sample run tunes it: eps_tuned); steps and burn_in: time steps (langevin) or
+#: trajectories (hmc, sample: unit), nleap leapfrog steps per trajectory of an hmc run.
+RUNS_HEADER = ["kind", "role", "from_equilibrium", "control_class", "g", "nmax", "integrator", "dealias", "dt",
+               "eps", "eps_tuned", "steps", "burn_in", "unit", "nleap", "realizations", "seed", "wall_seconds",
+               "version", "key"]
 
 
 def write_csv(path, header, rows):
@@ -21,30 +26,49 @@ def write_csv(path, header, rows):
         w.writerows(rows)
 
 
-def runs_rows(plan_runs, results_by_key):
-    """One row per run (columns RUNS_HEADER) from its resolved parameters and result metadata."""
+def runs_rows(plan_runs, results_by_key) -> list[dict]:
+    """One row per run ({column of RUNS_HEADER: value}) from its resolved parameters and result metadata."""
     rows = []
     for r in plan_runs:
         k = RR.run_key(r)
         meta = results_by_key[k][1]
         sp = meta["resolved"]
+        row = dict.fromkeys(RUNS_HEADER, "")
         if r.kind == "langevin":
-            method, dt, steps = (sp["integrator"] + "/" + sp["operator"], f"{sp['dt']:.4g}",
-                                 f"{sp['steps']} (+{sp['burn_in_steps']})")
+            row.update(integrator=sp["integrator"] + "/" + sp["operator"], dt=float(sp["dt"]), steps=int(sp["steps"]),
+                       burn_in=int(sp["burn_in_steps"]), unit="steps")
         elif r.kind == "sample":  # validation.sample: ε and L tuned in the burn-in
-            method, dt, steps = (f"HMC {sp['mass']} mass, tuned", "ε tuned",
-                                 f"{sp['trajectories']} (+{sp['burn_in']} traj.)")
+            row.update(integrator=f"HMC {sp['mass']} mass", eps_tuned=True, steps=int(sp["trajectories"]),
+                       burn_in=int(sp["burn_in"]), unit="trajectories")
         elif r.kind == "hmc":
-            method, dt, steps = (f"HMC L={sp['nleap']}", f"ε={sp['eps']:g}",
-                                 f"{sp['trajectories']}×{sp['nleap']} (+{sp['burn_in']} traj.)")
+            row.update(integrator="HMC", eps=float(sp["eps"]), eps_tuned=False, steps=int(sp["trajectories"]),
+                       burn_in=int(sp["burn_in"]), unit="trajectories", nleap=int(sp["nleap"]))
         else:
             raise ValueError(f"unknown run kind {r.kind!r}")
-        role = (r.role + (", from equilibrium" if "equilibrium" in sp else "")
-                + (f", control variate |n|² = {dict(sp['control'])['K']}" if "control" in sp else ""))
-        rows.append([r.kind, role, f"{r.g:g}", r.nmax, method, sp["dealias"], dt, steps,
-                     sp["chains"] if r.kind == "sample" else sp["realizations"],
-                     sp["seed"], float(meta["wall_seconds"]), meta["version"], k])
+        row.update(kind=r.kind, role=r.role, from_equilibrium="equilibrium" in sp,
+                   control_class=int(dict(sp["control"])["K"]) if "control" in sp else "",
+                   g=float(r.g), nmax=int(r.nmax), dealias=sp["dealias"],
+                   realizations=int(sp["chains"] if r.kind == "sample" else sp["realizations"]),
+                   seed=int(sp["seed"]), wall_seconds=float(meta["wall_seconds"]), version=meta["version"], key=k)
+        rows.append(row)
     return rows
+
+
+def runs_display(row: dict) -> list:
+    """A runs.csv row in words, for the report's runs table: kind, role (with its start and
+    control variate), g, n_max, method, dealiasing, step size, steps (+burn-in), realizations, seed,
+    wall seconds, version, key."""
+    role = (row["role"] + (", from equilibrium" if row["from_equilibrium"] else "")
+            + (f", control variate |n|² = {row['control_class']}" if row["control_class"] != "" else ""))
+    if row["kind"] == "langevin":
+        method, step, steps = row["integrator"], f"{row['dt']:.4g}", f"{row['steps']} (+{row['burn_in']})"
+    elif row["eps_tuned"]:
+        method, step, steps = row["integrator"] + ", tuned", "ε tuned", f"{row['steps']} (+{row['burn_in']} traj.)"
+    else:
+        method, step = f"{row['integrator']} L={row['nleap']}", f"ε={row['eps']:g}"
+        steps = f"{row['steps']}×{row['nleap']} (+{row['burn_in']} traj.)"
+    return [row["kind"], role, f"{row['g']:g}", row["nmax"], method, row["dealias"], step, steps,
+            row["realizations"], row["seed"], f"{row['wall_seconds']:.1f}", row["version"], row["key"]]
 
 
 def statics_table(results, names):
@@ -127,4 +151,4 @@ def write_tables(outdir, results, names, runs_table):
         hdr, rows = table(results)
         if rows:
             write_csv(os.path.join(outdir, name), hdr, rows)
-    write_csv(os.path.join(outdir, "runs.csv"), RUNS_HEADER, runs_table)
+    write_csv(os.path.join(outdir, "runs.csv"), RUNS_HEADER, [[r[h] for h in RUNS_HEADER] for r in runs_table])

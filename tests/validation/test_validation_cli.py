@@ -376,3 +376,21 @@ def test_json_is_strict_with_null_for_undefined_errors():
         raise AssertionError(f"non-strict JSON constant {c}")
     s = json.loads(p.stdout, parse_constant=reject)
     assert all(sh["gamma_static_err"] is None and sh["gamma_static"] > 0 for sh in s["shells"])
+
+
+def test_control_all_measures_every_class_as_the_api_does(capsys):
+    """--control all: the JSON's control block holds one entry per |n|^2 class, equal to the API's
+    simulate(control_class="all"); --control alone is the --target-class only."""
+    from validation import simulate
+
+    argv = ["simulate", "--g", "0.5", "--nmax", "3", "--time", "0.2", "--realizations", "2", "--seed", "3",
+            "--no-progress", "--json"]
+    assert cli_main(argv + ["--control", "all"]) == 0
+    got = json.loads(capsys.readouterr().out)["control"]
+    want = simulate(0.5, 3, time=0.2, realizations=2, seed=3, control_class="all").control
+    assert [c["n2"] for c in got] == [int(k) for k in CompactLattice(3).classes] == list(want)
+    for c, k in zip(got, want):
+        assert math.isclose(c["gamma_static"], want[k].gamma_static, rel_tol=1e-12)
+    assert cli_main(argv + ["--control", "--target-class", "2"]) == 0
+    one = json.loads(capsys.readouterr().out)["control"]
+    assert one["n2"] == 2

@@ -269,4 +269,4 @@ def test_cli_json_states_file_and_bad_input(tmp_path, capsys):
         assert s_arr.shape == (3,)
     assert main(["sample", "--g", "0.5", "--nmax", "3", "--target-error", "-1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "target_error" in err[0]
+    assert len(err) == 1 and "target-error" in err[0]

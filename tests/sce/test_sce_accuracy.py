@@ -22,7 +22,7 @@ from sce.accuracy import AccuracyData, load_data, measured_accuracy, percent_pm
 from sce.solve import _measured, run
 from validation import accuracy_data as AD
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "sce" / "data" / "measured_accuracy.json"
 STATICS = ROOT / "validation" / "reports" / "table_statics.csv"
 

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from pathlib import Path
+from conftest import call_or_refused, run_long_fuzz_profile
 
 from validation import build_spec, simulate
 
@@ -56,13 +58,13 @@ import subprocess  # noqa: E402
 import sys  # noqa: E402
 import warnings  # noqa: E402
 
-from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings, strategies as st  # noqa: E402
 
 from sce.cli_util import dumps  # noqa: E402
 from validation import BlowUpError  # noqa: E402
 from validation.cli import main  # noqa: E402
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = str(Path(__file__).resolve().parents[2])
 PROG = "python -m validation simulate"
 NASTY = ["nan", "inf", "-inf", "text", "", "1e999", "0x10", "-1"]
 #: option -> (valid values of tiny runs: n_max <= 4, at most ~1000 steps; hostile values); one of
@@ -235,19 +237,19 @@ def test_build_spec_fuzzed(kw):
     kw = dict(kw)
     g, nmax = kw.pop("g"), kw.pop("nmax")
     del kw["fit_window"]  # simulate's only
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        try:
-            s = build_spec(g, nmax, **kw)
-        except ValueError as e:
-            assert "\n" not in str(e) and str(e)
-            return
+    s = call_or_refused(build_spec, g, nmax, **kw)
+    if s is None:
+        return
     _check_spec(s, dict(kw, g=g, nmax=nmax))
 
 
 @settings(max_examples=int(os.environ.get("SCE_FUZZ_EXAMPLES", 150)) // 3, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
 @given(api_kwargs())
+@example(dict(g=0.0, nmax=1, dt=None, steps=None, time=0.02, realizations=1, workers=1, batch=None, burn_in=0,
+              seed=0, sample_every=1, max_lag=None, fft_workers=10**400, p=16, integrator="etd", dealias="exact",
+              linear=False, operator=None, control_class=0, control_rate=None, fit_window=(0.0, 2.0)))
+# (was: a TypeError from scipy.fft, whose workers is a C int)
 def test_simulate_fuzzed(kw):
     """simulate: a result whose summary is strict JSON with finite Γ_stat (the linear model's within
     a loose bound of g|n|^4), or ValueError (BlowUpError for an unstable dt)."""
@@ -292,7 +294,4 @@ def test_simulate_subprocess_under_W_error(argv, rc, tmp_path):
 @pytest.mark.slow
 def test_fuzz_long_profile():
     """The fuzzed properties with 20x the examples (SCE_FUZZ_EXAMPLES, default 3000)."""
-    env = dict(os.environ, PYTHONPATH=ROOT, SCE_FUZZ_EXAMPLES=os.environ.get("SCE_FUZZ_EXAMPLES", "3000"))
-    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", __file__,
-                        "-k", "fuzzed"], cwd=ROOT, env=env, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout[-3000:]
+    run_long_fuzz_profile(__file__, "3000", "fuzzed")

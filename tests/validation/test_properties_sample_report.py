@@ -7,16 +7,14 @@ Examples per test: SCE_FUZZ_EXAMPLES (default 150) / 3 for each CLI and / 5 for 
 profile (`test_fuzz_long_profile_sample_report`) runs 10x as many."""
 import math
 import os
-import subprocess
-import sys
-import warnings
 
 import numpy as np
 import pytest
+from conftest import call_or_refused, run_long_fuzz_profile
 from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from sce.cli_util import dumps
-from test_validation_properties import HOSTILE, NASTY, ROOT, _one_in, _run_main, _strict_json
+from test_validation_properties import HOSTILE, NASTY, _one_in, _run_main, _strict_json
 from validation import sample
 
 EXAMPLES = int(os.environ.get("SCE_FUZZ_EXAMPLES", 150))
@@ -92,7 +90,11 @@ def _check_sample_summary(s):
 def _check_sample_outcome(rc, out, err, argv):
     if rc != 0:
         return _check_error(rc, out, err, SAMPLE_PROG)
-    assert err == "" or "--target-error" in argv and err.count("\n") == 1 and "pilot" in err, err
+    # stderr: at most the target-error pilot's estimate and the one-line R̂ warning (too few
+    # trajectories to assess the errors, or R̂ above its threshold), nothing else
+    lines = [x for x in err.splitlines() if not x.startswith("warning: split-R̂")]
+    assert err.count("warning: split-R̂") <= 1, err
+    assert lines == [] or "--target-error" in argv and len(lines) == 1 and "pilot" in lines[0], err
     if "--json" in argv:
         _check_sample_summary(_strict_json(out))
     else:
@@ -164,13 +166,9 @@ def test_sample_api_fuzzed(kw):
     model's within a loose bound of g|n|⁴), or ValueError; never another exception or a warning."""
     kw = dict(kw)
     g, nmax = kw.pop("g"), kw.pop("nmax")
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        try:
-            r = sample(g, nmax, **kw)
-        except ValueError as e:
-            assert "\n" not in str(e) and str(e)
-            return
+    r = call_or_refused(sample, g, nmax, **kw)
+    if r is None:
+        return
     _check_sample_summary(_strict_json(dumps(r.summary())))
     assert r.chains == kw["chains"] and r.states.shape == (kw["chains"], 2 * nmax + 1, nmax + 1)
     assert r.trajectories <= kw["trajectories"] and (kw["target_error"] is not None or r.trajectories == kw["trajectories"])
@@ -214,7 +212,8 @@ def _check_report_outcome(rc, out, err, argv, outdir):
         assert out == "" and err.count("\n") == 1 and err.endswith("\n"), (rc, err)
         assert rc == 2 and err.startswith((REPORT_PROG, "validation.report")) and ": error: " in err, (rc, err)
         return
-    assert err == "", err
+    # stderr of a report that ran: its closing line only (nothing for a dry run)
+    assert err == ("" if "--dry-run" in argv else f"report written to {os.path.join(outdir, 'report.md')}\n"), err
     if "--dry-run" in argv:
         lines = out.splitlines()
         assert len(lines) >= 2 and lines[-1].startswith("projected: ")
@@ -263,7 +262,4 @@ def test_report_cli_runs_fuzzed(tmp_path_factory, argv):
 @pytest.mark.slow
 def test_fuzz_long_profile_sample_report():
     """The fuzzed properties with 10x the examples (SCE_FUZZ_EXAMPLES, default 1500)."""
-    env = dict(os.environ, PYTHONPATH=ROOT, SCE_FUZZ_EXAMPLES=os.environ.get("SCE_FUZZ_EXAMPLES", "1500"))
-    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", __file__,
-                        "-k", "fuzzed and not runs_fuzzed"], cwd=ROOT, env=env, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout[-3000:]
+    run_long_fuzz_profile(__file__, "1500", "fuzzed and not runs_fuzzed")

@@ -159,12 +159,12 @@ def test_hmc_samples_exp_minus_2E_of_the_linear_model(eps, nleap, chains, trajec
     exp(-E) would double every variance. With omega eps = 1 (the mass makes omega = 1) leapfrog
     alone would inflate the variances by 1/(1 - (omega eps)^2/4) = 4/3: only a correct Metropolis
     step (the full H = U + K on both ends) makes the chain exact there."""
-    from validation.engine.runner import InlineExecutor
-    from validation.engine.sampler import run_chains
+    from validation.drivers import HMC_DRIVER, execute
+    from validation.engine.sampler import summarize_chains
     g, nmax = 1.0, 3
     spec = dict(g=g, nmax=nmax, dealias="exact", seed=5, realizations=chains, eps=eps, nleap=nleap,
                 burn_in=20, trajectories=trajectories, linear=True)
-    out = run_chains(spec, InlineExecutor())
+    out = summarize_chains(spec, execute(HMC_DRIVER, spec))
     want = 1.0 / (2 * g * out["classes"].astype(float) ** 2)
     z = (out["class_variance"] - want) / out["class_variance_err"]
     assert np.all(np.abs(z) < 5), z

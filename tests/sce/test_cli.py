@@ -310,7 +310,7 @@ def test_version_matches_the_package_and_pyproject():
 
     r = run("--version")
     assert r.returncode == 0
-    meta = tomllib.loads((pathlib.Path(__file__).parents[1] / "pyproject.toml").read_text())
+    meta = tomllib.loads((pathlib.Path(__file__).resolve().parents[2] / "pyproject.toml").read_text())
     assert r.stdout.strip() == f"sce-solve {sce.__version__}" and sce.__version__ == meta["project"]["version"]
 
 
@@ -320,14 +320,18 @@ def test_readme_example_table_is_what_the_cli_prints():
     import pathlib
     import re
 
-    readme = (pathlib.Path(__file__).parents[1] / "README.md").read_text()
+    readme = (pathlib.Path(__file__).resolve().parents[2] / "README.md").read_text()
     block = readme.split("## What `python -m sce.solve` prints", 1)[1].split("```text", 1)[1].split("```", 1)[0]
     lines = block.strip().splitlines()
     assert lines[0].startswith("$ python -m sce.solve ")
     r = run(*lines[0].split()[4:])
     assert r.returncode == 0, r.stderr
     printed = r.stdout.splitlines()
-    wall = lambda l: re.sub(r"\d+\.\d+ s\b", "T s", l)
+    # a converged solve's residual is round-off: its digits differ between CPUs (the same numpy
+    # prints 7.9e-14 or 8.0e-14), so each printed one is checked below the solvers' 1e-12 instead
+    residual = re.compile(r"residual (\d\.\de[-+]\d+)")
+    assert all(float(x) < 1e-12 for l in printed for x in residual.findall(l))
+    wall = lambda l: residual.sub("residual R", re.sub(r"\d+\.\d+ s\b", "T s", l))
     heads = [l for l in lines[1:] if l.startswith("#")]
     assert heads and [wall(l) for l in heads] == [wall(l) for l in printed if l.startswith("#")]
     table = {l.split()[0]: l.split() for l in printed if not l.startswith("#")}
@@ -372,7 +376,7 @@ def test_plot_draws_what_the_table_shows(tmp_path):
     labels = {k[1] for k in _lines(cli.plot(cli.run(g=0.5, nmax=4, discrete=False)))}
     others = {cli.PLOT_LINES[k] for k in ("sce_shell", "scsa", "scsa_shell")}
     assert cli.PLOT_LINES["sce"] in labels and not labels & others
-    # tick labels are plain numbers
+    # tick labels are mathtext numbers
     fig.canvas.draw()
     ticks = [t.get_text() for ax in fig.axes for t in ax.get_xticklabels() + ax.get_yticklabels() if t.get_text()]
-    assert ticks and all("$" not in t and "10^" not in t for t in ticks)
+    assert ticks and all(t.startswith("$") and t.endswith("$") for t in ticks)

@@ -28,9 +28,9 @@ def _z(sim, sim_err, exact, exact_err):
     return (np.asarray(sim) - exact) / np.hypot(sim_err, exact_err)
 
 
-def _compare(g, nmax, *, time, realizations, trajectories, seed):
+def _compare(g, nmax, *, time, realizations, trajectories, seed, chains=4):
     """(z of the Richardson statics, z of the plain run at h) per shell against the sampler."""
-    ex = sample(g, nmax, chains=4, trajectories=trajectories, burn_in=100, seed=seed)
+    ex = sample(g, nmax, chains=chains, trajectories=trajectories, burn_in=100, seed=seed)
     lg = simulate(g, nmax, dt=coarse_dt(g, nmax), time=time, realizations=realizations, seed=seed + 1,
                   richardson=True)
     plain = lg.extra["coarse"]["shell"]
@@ -49,7 +49,9 @@ def test_sampler_against_richardson_langevin_small():
 @pytest.mark.slow
 @pytest.mark.parametrize("g", [0.05, 0.5])
 def test_sampler_against_richardson_langevin_nmax8(g):
-    z, z_plain = _compare(g, 8, time=8.0, realizations=8, trajectories=1000, seed=3)
+    # 8 chains: the sampler's MCSE (from the ESS, not the spread of 4 chains) must be small enough
+    # that the plain run's bias stands out of the combined error
+    z, z_plain = _compare(g, 8, time=8.0, realizations=8, trajectories=1000, seed=3, chains=8)
     assert z.shape == (8,) and np.abs(z).max() < Z_MAX, z
     if g == 0.05:  # the plain run's O(dt) bias is above the errors: without the extrapolation it fails
         assert np.abs(z_plain).max() > Z_MAX, z_plain

@@ -9,14 +9,16 @@ import time
 
 import numpy as np
 import pytest
+from pathlib import Path
 
 import validation.api as api
+import validation.checks as checks
 from validation import build_spec, simulate
 from validation.engine import runner
 from validation.engine.runner import CorruptFileError, directory_lock, read_checked, write_checked
 from validation.io import flat_record
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = str(Path(__file__).resolve().parents[2])
 ARGS = dict(g=0.3, nmax=4, steps=64 * 24, realizations=4, seed=7, batch=2, burn_in=0.0)
 #: what may differ between two runs with identical numbers
 TIMING = ("wall_seconds", "elapsed_seconds", "summary_json")
@@ -174,7 +176,7 @@ def test_two_racing_command_line_runs(tmp_path):
     results = [(p.wait(timeout=120), p.stderr.read()) for p in procs]
     assert sorted(rc for rc, _ in results)[0] == 0, results
     for rc, err in results:
-        assert rc == 0 and err == "" or (rc == 2 and err.count("\n") == 1 and "in use by another run" in err), err
+        assert rc == 0 and err == f"python -m validation simulate: wrote {out}\n" or (rc == 2 and err.count("\n") == 1 and "in use by another run" in err), err
     with np.load(out) as z:
         _assert_identical(flat_record(simulate(**CLI_ARGS)), {k: z[k] for k in z.files})
     assert os.listdir(tmp_path) == ["out.npz"]
@@ -189,7 +191,7 @@ def test_run_larger_than_memory_stops_before_starting(monkeypatch):
         build_spec(0.5, 10**6)
     with pytest.raises(ValueError, match=r"GiB of memory \(grid 36x36, batch 100000000"):
         build_spec(0.5, 8, realizations=10**8, batch=10**8)
-    monkeypatch.setattr(api, "available_memory", lambda: 2**20)
+    monkeypatch.setattr(checks, "available_memory", lambda: 2**20)
     with pytest.raises(ValueError, match="GiB of memory"):
         build_spec(0.5, 8)
 
@@ -216,3 +218,21 @@ def test_memory_estimate_bounds_the_measured_peak():
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert peak <= est < 20 * peak, (peak, est)
+
+
+def test_checkpoint_of_an_older_task_format_is_recomputed(tmp_path, capsys, reference):
+    """A checkpoint lacking a field the task's state now has (written by an older version) cannot
+    resume: reported in one line, its task recomputed, the result identical to the uninterrupted run."""
+    ck = str(tmp_path / "ck")
+    assert simulate(**ARGS, checkpoint=ck, segment=128, stop_after_segments=5) is None
+    a = os.path.join(ck, _checkpoints(ck)[0])
+    state = runner.load_arrays(a)
+    meta = json.loads(str(state["meta"]))
+    del meta["step_seconds"]  # as if the format had no such field
+    runner.save_arrays(a, dict(state, meta=np.array(json.dumps(meta))))
+    capsys.readouterr()
+    res = simulate(**ARGS, checkpoint=ck, segment=128)
+    lines = capsys.readouterr().err.splitlines()
+    assert a in lines[0] and "older version (no step_seconds)" in lines[0], lines
+    assert all(x.startswith(("resuming from", "wrote")) for x in lines[1:]), lines
+    _assert_identical(reference, flat_record(res))

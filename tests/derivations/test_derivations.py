@@ -3,9 +3,6 @@
 A claim fails when its derivation disagrees with the expected result; the test then fails
 with the claim's FAIL line.
 """
-import os
-import subprocess
-import sys
 
 import pytest
 
@@ -49,8 +46,12 @@ def test_claims_registered():
     assert [c.label for c in CLAIMS] == EXPECTED_LABELS
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("c", CLAIMS, ids=[c.id for c in CLAIMS])
 def test_claim(c):
+    """Each claim in-process, one test per claim (the slow set). The default suite runs every claim
+    once, as the README's `python -m derivations` on the fresh install (tests/test_install.py:
+    one PASS line per claim of `--list`, in order, and `N passed, 0 failed`)."""
     out = run_claim(c)
     assert out.passed, out.line
     assert out.line.startswith(f"PASS {c.label}: ")
@@ -88,22 +89,6 @@ def test_runner_exit_zero_when_all_pass(monkeypatch, capsys):
     _fast_claims(monkeypatch, {"eq:a": lambda: "derived a"})
     assert runner.main([]) == 0
     assert capsys.readouterr().out.splitlines()[-1] == "1 passed, 0 failed"
-
-
-def test_cli_prints_every_claim_and_the_count(tmp_path):
-    """`python -m derivations` in a fresh interpreter (from outside the checkout's root: the package
-    comes from sys.path): one PASS line per expected claim, in order, and `N passed, 0 failed` with
-    N the number of expected claims; nothing is written to the working directory."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(derivations.__file__)))
-    proc = subprocess.run([sys.executable, "-m", "derivations"], cwd=tmp_path, capture_output=True,
-                          text=True, env={**os.environ, "PYTHONPATH": root}, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    lines = proc.stdout.splitlines()
-    assert lines[-1] == f"{len(EXPECTED_LABELS)} passed, 0 failed"
-    assert len(lines) == len(EXPECTED_LABELS) + 1
-    for line, label in zip(lines, EXPECTED_LABELS):
-        assert line.startswith(f"PASS {label}: "), line
-    assert list(tmp_path.iterdir()) == []
 
 
 def _run(label):

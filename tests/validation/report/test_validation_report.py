@@ -22,6 +22,7 @@ import sys
 
 import numpy as np
 import pytest
+from pathlib import Path
 
 from validation import report as REP
 from validation.report import analysis as AN
@@ -31,7 +32,7 @@ from validation.engine.runner import InlineExecutor
 from validation.engine.lattice import CompactLattice as Lattice
 from validation.bridge import harmonic_means, sce_lines
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = str(Path(__file__).resolve().parents[3])
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
@@ -347,7 +348,7 @@ def test_runs_rows_of_every_kind():
             RRm.langevin_run(0.5, 4, time=1.0, burn_in=0.0, realizations=2, seed=1,
                              equilibrium=dict(burn_in=5, seed=2, mass="scsa"), control=dict(K=1, rate=1.0))]
     got = {RRm.run_key(r): (None, dict(resolved=RRm.resolved(r), wall_seconds=1.0, version="v")) for r in runs}
-    rows = TB.runs_rows(runs, got)
+    rows = [TB.runs_display(r) for r in TB.runs_rows(runs, got)]
     assert rows[0][4] == "HMC scsa mass, tuned" and rows[0][8] == 3 and rows[0][7] == "50 (+10 traj.)"
     assert rows[1][4] == "HMC L=8" and rows[1][8] == 2
     assert rows[2][1] == "dynamics, from equilibrium, control variate |n|² = 1"
@@ -409,8 +410,10 @@ def test_cli_bad_input(tmp_path, args):
     assert len(p.stderr.strip().splitlines()) == 1 and "error" in p.stderr
 
 
+@pytest.mark.slow
 def test_quick_report(tmp_path):
-    """The --quick report end to end: its files, and Γ_stat at n = 1 within the 5 % bar."""
+    """The --quick report end to end: its files, and Γ_stat at n = 1 within the 5 % bar (the slow set:
+    about 90 s; the default suite runs the --tiny report end to end, test_tiny_report_files)."""
     out = str(tmp_path / "q")
     p = subprocess.run([sys.executable, "-m", "validation.report", "--quick", "--out", out, "--no-progress"],
                        cwd=ROOT, capture_output=True, text=True, timeout=900)

@@ -1,0 +1,138 @@
+"""The dynamics map (validation.report.dynamics): its per-class estimator on exact exponentials and
+on the exact linear model, the window/departure/shape columns against an independent computation
+from a C(t) array, the controlled-class mapping, the verdict wording, and the command line."""
+import math
+
+import numpy as np
+import pytest
+
+from validation.multilevel import simulate_levels
+from validation.report import dynamics as D
+from validation.report import dynamics_plan as DP
+from validation.report import main
+
+LAGS = np.linspace(0.0, 6.0, 121)
+
+
+def rows_from_C(C_levels, R=3):
+    """Per-realization level rows (R, L, 1 + nl, K) whose every realization has C_levels[l] (nl, K)
+    and unit class variance (so the jackknife error is zero)."""
+    C_levels = np.asarray(C_levels, float)
+    L, nl, K = C_levels.shape
+    Z = np.concatenate([np.full((L, 1, K), 1.0), C_levels], axis=1)
+    return np.broadcast_to(Z, (R,) + Z.shape).copy()
+
+
+def test_extrapolation_of_a_linearly_biased_exponential_is_exact():
+    # level l decays at Γ(1 + b h_l): every quantity linear in h extrapolates to the dt -> 0 value
+    gam, b = np.array([1.0, 2.5]), 0.3
+    h = np.array([0.2, 0.1])
+    C = [np.exp(-np.outer(LAGS, gam * (1 + b * hl))) for hl in h]
+    est = D.class_estimates(rows_from_C(C), LAGS, gam)
+    np.testing.assert_allclose(est["gamma_dyn_2"]["value"], gam, rtol=1e-10)
+    np.testing.assert_allclose(est["gamma_dyn_2"]["fine"], gam * (1 + b * h[-1]), rtol=1e-10)
+    np.testing.assert_allclose(est["relvar"]["value"], 0.0, atol=1e-10)
+    np.testing.assert_allclose(est["beta"]["value"], 1.0, atol=1e-10)
+    # e^k C(k/Γ) − 1 = e^{−k b h} − 1 per level, whose extrapolation is linear-exact to O(h²)
+    want = 2 * np.expm1(-b * h[-1] * np.array(D.DEPARTURE_K)) - np.expm1(-b * h[0] * np.array(D.DEPARTURE_K))
+    for i, k in enumerate(D.DEPARTURE_K):
+        np.testing.assert_allclose(est[f"departure_{k}"]["value"], want[i], rtol=1e-8)
+
+
+def test_window_departure_and_shape_columns_against_an_independent_computation():
+    gam = np.array([1.3])
+    t = LAGS
+    C = (0.6 * np.exp(-t) + 0.4 * np.exp(-3.0 * t))[:, None]
+    est = D.class_estimates(rows_from_C([C, C]), t, gam)
+    lnC = np.log(C[:, 0])
+    sp = np.r_[0.5, np.ones(len(t) - 1)] * (t[1] - t[0])   # fit_gamma's uniform-in-t weights
+    for w in D.WINDOWS:
+        m = t <= w / gam[0] + 1e-12
+        slope = np.polyfit(t[m], lnC[m], 1, w=np.sqrt(sp[m]))[0]
+        assert est[f"gamma_dyn_{w:g}"]["value"][0] == pytest.approx(-slope, rel=1e-9)
+    for k in D.DEPARTURE_K:
+        want = math.exp(k) * math.exp(np.interp(k / gam[0], t, lnC)) - 1
+        assert est[f"departure_{k}"]["value"][0] == pytest.approx(want, rel=1e-9)
+    m = t <= 2.0 / gam[0] + 1e-12
+    (a, b), *_ = np.linalg.lstsq(np.stack([t[m], t[m] ** 2], 1), -lnC[m], rcond=None)
+    assert est["relvar"]["value"][0] == pytest.approx(-2 * b / a**2, rel=1e-9)
+    # the two-rate mixture: relative variance of the rates at t = 0 is 0.24 · 4 / 1.8² = 0.296
+    assert 0.1 < est["relvar"]["value"][0] < 0.3
+    m = (t > 0) & m
+    beta = np.polyfit(np.log(t[m]), np.log(-lnC[m]), 1)[0]
+    assert est["beta"]["value"][0] == pytest.approx(beta, rel=1e-9)
+    assert est["beta"]["value"][0] < 0.99   # a mixture is stretched
+
+
+def test_linear_model_one_exponential_within_errors_and_extrapolated_statics():
+    # linear model: C(t) = exp(−g|n|⁴ t) and Γ_stat = g|n|⁴ exactly; Euler's Γ_stat is biased by −λdt/2
+    g, n, dt = 1.0, 2, 1.0 / 64
+    m = simulate_levels(g, n, levels=2, dt=dt, integrator="euler", linear=True, realizations=16, seed=5, time=16.0)
+    lam = g * m.labels.astype(float) ** 2
+    est = D.class_estimates(m.rows["levels"], m.lags, lam)
+    ok = lam * dt < 0.3   # classes whose window holds enough lags
+    for nm, want in (("gamma_run", lam), ("gamma_dyn_2", lam)):
+        d = est[nm]
+        z = (d["value"][ok] - want[ok]) / np.hypot(d["stat"][ok], 1e-3 * want[ok])
+        assert np.all(np.abs(z) < 4), (nm, z)
+    for nm in ("departure_1", "departure_2", "relvar"):
+        d = est[nm]
+        z = d["value"][ok] / d["stat"][ok]
+        assert np.all(np.abs(z) < 4.5), (nm, z)
+    # the coarse level's Γ_stat at the fastest resolved class is biased well beyond its error
+    j = np.flatnonzero(ok)[-1]
+    coarse = est["gamma_run"]["levels"][0, j]
+    assert abs(coarse / lam[j] - 1) > abs(est["gamma_run"]["value"][j] / lam[j] - 1)
+
+
+def test_controlled_estimates_replace_their_class():
+    gam = np.array([1.0, 2.0, 4.0])
+    plain = D.class_estimates(rows_from_C([np.exp(-np.outer(LAGS, 0.8 * gam))] * 2), LAGS, gam)
+    ctl = D.class_estimates(rows_from_C([np.exp(-np.outer(LAGS, gam[1:2]))] * 2), LAGS, gam[1:2])
+    out = D.combine(plain, np.array([1, 2, 4]), {2: ctl})
+    np.testing.assert_allclose(out["gamma_dyn_2"]["value"], [0.8, 2.0, 3.2], rtol=1e-10)
+    np.testing.assert_allclose(plain["gamma_dyn_2"]["value"], [0.8, 1.6, 3.2], rtol=1e-10)  # not modified
+
+
+def _row(n2, ratio, err):
+    return dict(n2=n2, n=math.sqrt(n2), ratio=ratio, ratio_err=err, nmax=8)
+
+
+def test_verdict_wording_from_synthetic_numbers():
+    quasi = [_row(k, 1.0 + 0.005 * (-1) ** k, 0.01) for k in (1, 2, 4, 5, 8)]
+    v = D.verdict(quasi)
+    assert v.startswith("quasi-linear within 1.5 %")
+    dep = [_row(1, 0.99, 0.02), _row(2, 0.98, 0.02), _row(4, 0.85, 0.01), _row(5, 0.85, 0.01), _row(8, 0.85, 0.01)]
+    v = D.verdict(dep)
+    assert v.startswith("C(t) departs from one exponential by 15.0 ± 0.6 % at |n| >= 2 ")
+    assert D.verdict([_row(1, 0.5, 0.4)]).startswith("not resolved")
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--windows", "1,12"], "--windows must lie in (0, 10]"),
+    (["--levels", "-1"], "--levels must be an integer >= 2"),
+])
+def test_bad_options_one_line_exit_2(argv, words, capsys, tmp_path):
+    assert main(["--dynamics", "--out", str(tmp_path), "--dry-run"] + argv) == 2
+    err = capsys.readouterr().err
+    assert words in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_window_not_a_positive_number_is_refused_by_the_parser(capsys, tmp_path):
+    with pytest.raises(SystemExit) as e:
+        main(["--dynamics", "--out", str(tmp_path), "--windows", "0"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "expected finite numbers > 0" in err and "Traceback" not in err
+
+
+def test_dry_run_prints_the_plan_and_its_cost(capsys, tmp_path):
+    assert main(["--dynamics", "--out", str(tmp_path), "--dry-run", "--g", "0.05,1", "--nmax", "4"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    cells = DP.plan((0.05, 1.0), [4])
+    assert len(out) == len(cells) + 1 and all(line.startswith("cell g=") for line in out[:-1])
+    # the cost model by hand: R (T/dt)(2^L − 1) realization-steps at 0.3 ms (the area floor at
+    # n_max = 4) plus R (trajectories + burn-in) × 8 forces at 0.5 × 0.3 ms
+    want = sum(c.realizations * (math.ceil(c.time / c.dt) * (2 ** c.levels - 1) * 0.3e-3
+                                 + (c.trajectories + 100) * 8 * 0.15e-3) for c in cells)
+    assert out[-1].startswith(f"projected: {want:.0f} core-s")
+    assert not (tmp_path / "dynamics.md").exists()

@@ -1,0 +1,468 @@
+"""The dynamics map: is every mode's C(t) one exponential e^{−Γ t} with the static Γ
+(eq:nonlin dyn two pt function), at every g and scale?
+
+    python -m validation report --dynamics --out DIR [--quick] [--g LIST] [--nmax N] [--levels L]
+                                [--windows LIST] [--workers W] [--seed S] [--dry-run] [--no-progress]
+
+Per cell (g, n_max) of the plan (`validation.report.dynamics_plan`): exact equilibrium statics and
+initial states from HMC, the Langevin dynamics at coupled time-step levels dt, dt/2 (, dt/4) from
+one Brownian path (`validation.multilevel`), the control variate at |n|² = 1. Writes DIR/dynamics.md,
+DIR/dynamics_map.csv and DIR/dynamics_ratio.png; caches each cell in DIR/cache/.
+
+Estimators (per |n|² class, `class_estimates`). From the per-realization rows of every level, a
+delete-one-realization jackknife of the whole pipeline: level means -> C(t) -> per level the
+quantities below -> the extrapolation Q_0 = 2 Q(h) − Q(2h) (and with 3 levels the observed order of
+the ratio). Γ_stat is the sampler's (exact, no time-step bias), the fit windows are in its units.
+
+* ratio_w = Γ_dyn/Γ_stat, Γ_dyn the uniform-in-t least-squares slope of −ln C over [0, w]/Γ_stat.
+* departure_k = e^k C(k/Γ_stat) − 1, k = 1, 2, 3 (ln C interpolated linearly between lags): 0 for
+  one exponential of rate Γ_stat.
+* relvar = κ2/κ1², from −ln C = κ1 t − κ2 t²/2 fitted over [0, 2]/Γ_stat: the relative variance of
+  a distribution of decay rates (C = ⟨e^{−γt}⟩ has cumulants κ1 = ⟨γ⟩, κ2 = var γ); 0 for one
+  exponential.
+* beta: the exponent of C = exp(−(Γt)^β) from the slope of ln(−ln C) against ln t over
+  (0, 2]/Γ_stat; 1 for one exponential.
+
+Total error (``*_err``): statistical (jackknife, with the sampler's error of Γ_stat propagated)
+⊕ extrapolation, the latter |Q_0 − Q(h)| (the extrapolated minus the finest level's value).
+``dt_extrapolated`` = 1 where the value is Q_0.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+from ..engine.measure import fit_gamma, jackknife
+from . import dynamics_plan as DP
+
+__all__ = ["WINDOWS", "DEPARTURE_K", "class_estimates", "pipeline_quantities", "departures", "cumulant_ratio",
+           "stretch_exponent", "dynamic_exponent", "verdict", "analyse_cell", "write_csv", "page", "build", "run"]
+
+WINDOWS = (1.0, 2.0, 3.0)
+DEPARTURE_K = (1, 2, 3)
+MAIN_WINDOW = 2.0
+#: the page's thresholds: a class departs when |ratio − 1| > 3 errors and > DEPART_MIN; classes
+#: with a total error above RESOLVED_MAX do not enter a verdict
+DEPART_MIN = 0.02
+RESOLVED_MAX = 0.05
+TARGET_N1, TARGET_OTHER = 0.03, 0.02
+PROG = "validation.report"
+#: the exponents the page compares z with (η from validation/reports/scaling/scaling.md)
+ETA = (0.797, 0.006, 0.017)
+
+
+def _interp_log(lags, C, t):
+    """ln C at times t (K,) interpolated linearly between lags; C (..., nl, K); nan beyond the lags
+    or where C <= 0."""
+    i = np.clip(np.searchsorted(lags, t), 1, len(lags) - 1)
+    t0, t1 = lags[i - 1], lags[i]
+    w = (t - t0) / (t1 - t0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        L = np.log(np.where(C > 0, C, np.nan))
+    idx = np.broadcast_to(i, C.shape[:-2] + (1, C.shape[-1]))
+    a = np.take_along_axis(L, idx - 1, axis=-2)[..., 0, :]
+    b = np.take_along_axis(L, idx, axis=-2)[..., 0, :]
+    return np.where(t <= lags[-1], (1 - w) * a + w * b, np.nan)
+
+
+def departures(lags, C, gamma, ks=DEPARTURE_K):
+    """e^k C(k/Γ) − 1 per class for each k (..., len(ks), K)."""
+    return np.stack([np.expm1(k + _interp_log(lags, C, k / gamma)) for k in ks], axis=-2)
+
+
+def _window(lags, gamma, hi, lo_open=False):
+    t = lags[:, None]
+    return ((t > 0) if lo_open else (t >= 0)) & (t <= hi / gamma[None, :] * (1 + 1e-12))
+
+
+def cumulant_ratio(lags, C, gamma, window=MAIN_WINDOW):
+    """κ2/κ1² per class from the least-squares fit −ln C = κ1 t − (κ2/2) t² through the origin over
+    [0, window]/Γ (C(0) = 1)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y = -np.log(np.where(C > 0, C, np.nan))
+    m = _window(lags, gamma, window) & np.isfinite(y)
+    y = np.where(m, y, 0.0)
+    t = np.where(m, lags[:, None], 0.0)
+    s2, s3, s4 = (t**2).sum(-2), (t**3).sum(-2), (t**4).sum(-2)
+    ty, t2y = (t * y).sum(-2), (t**2 * y).sum(-2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = s2 * s4 - s3**2
+        a = (ty * s4 - t2y * s3) / det
+        b = (s2 * t2y - s3 * ty) / det
+        out = -2.0 * b / a**2
+    return np.where(m.sum(-2) >= 4, out, np.nan)
+
+
+def stretch_exponent(lags, C, gamma, window=MAIN_WINDOW):
+    """β of C = exp(−(Γ't)^β): the least-squares slope of ln(−ln C) against ln t over (0, window]/Γ."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        y = np.log(-np.log(np.where((C > 0) & (C < 1), C, np.nan)))
+        x = np.log(np.where(lags > 0, lags, np.nan))[:, None]
+    m = _window(lags, gamma, window, lo_open=True) & np.isfinite(y)
+    n = m.sum(-2)
+    xm = np.where(m, x, 0.0).sum(-2) / n
+    ym = np.where(m, y, 0.0).sum(-2) / n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dx = np.where(m, x - xm[..., None, :], 0.0)
+        beta = (dx * np.where(m, y - ym[..., None, :], 0.0)).sum(-2) / (dx**2).sum(-2)
+    return np.where(n >= 3, beta, np.nan)
+
+
+def names(windows=WINDOWS):
+    """The per-level quantities of `pipeline_quantities`, in order (each K values)."""
+    return (("gamma_run",) + tuple(f"gamma_dyn_{w:g}" for w in windows)
+            + tuple(f"departure_{k}" for k in DEPARTURE_K) + ("relvar", "beta"))
+
+
+def pipeline_quantities(lags, C, v, gamma, windows=WINDOWS):
+    """The quantities `names` of one level (..., len(names), K) from its C (..., nl, K), class
+    variances v (..., K) and the reference Γ_stat (K,) of the windows."""
+    with np.errstate(divide="ignore"):
+        q = [1.0 / (2.0 * v)]
+    q += [fit_gamma(lags, C, gamma, (0.0, w)) for w in windows]
+    q += list(np.moveaxis(departures(lags, C, gamma), -2, 0))
+    q += [cumulant_ratio(lags, C, gamma), stretch_exponent(lags, C, gamma)]
+    return np.stack(q, axis=-2)
+
+
+def class_estimates(Z, lags, gamma, normalise=False, windows=WINDOWS):
+    """{name: dict(value, stat, fine, levels, order)} per class from the per-realization level rows
+    Z (R, L, 1 + nl, K) (`validation.multilevel.level_rows`; normalise=True for the control
+    variate's unnormalised pair means, `control_rows`), lags (nl,), the sampler's Γ_stat (K,).
+    value: the extrapolation 2 Q(h) − Q(2h), stat its jackknife error, fine Q(h), levels (L, K),
+    order (the observed order log2 of the successive differences; nan with 2 levels)."""
+    Z = np.asarray(Z, float)
+    R, L, _, K = Z.shape
+    lags, gamma = np.asarray(lags, float), np.asarray(gamma, float)
+    NAMES = names(windows)
+    nq = len(NAMES)
+
+    def f(m):
+        v, C = m[..., 0, :], m[..., 1:, :]
+        if normalise:
+            C = C / v[..., None, :]
+        Q = np.stack([pipeline_quantities(lags, C[..., l, :, :], v[..., l, :], gamma, windows) for l in range(L)], axis=-3)
+        X = 2.0 * Q[..., -1, :, :] - Q[..., -2, :, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p = (np.log2((Q[..., -3, :, :] - Q[..., -2, :, :]) / (Q[..., -2, :, :] - Q[..., -1, :, :]))
+                 if L >= 3 else np.full_like(X, np.nan))
+        return np.concatenate([Q.reshape(Q.shape[:-3] + (-1,)), X.reshape(X.shape[:-2] + (-1,)),
+                               p.reshape(p.shape[:-2] + (-1,))], axis=-1)
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        est, err = jackknife(Z, f)
+    Q, X, p = np.split(est, [L * nq * K, (L + 1) * nq * K])
+    Xe, pe = np.split(err, [L * nq * K, (L + 1) * nq * K])[1:]
+    Q = Q.reshape(L, nq, K)
+    X, Xe, p, pe = (a.reshape(nq, K) for a in (X, Xe, p, pe))
+    return {nm: dict(value=X[i], stat=Xe[i], fine=Q[-1, i], levels=Q[:, i], order=p[i], order_err=pe[i])
+            for i, nm in enumerate(NAMES)}
+
+
+def combine(plain, labels, controlled):
+    """The plain estimates with the classes of `controlled` ({class: estimates of that one class})
+    replacing theirs: the per-class estimator takes a controlled estimate wherever one exists."""
+    out = {nm: {k: np.array(v, float, copy=True) for k, v in d.items()} for nm, d in plain.items()}
+    for K, est in controlled.items():
+        j = int(np.searchsorted(labels, K))
+        for nm in out:
+            for k in out[nm]:
+                if out[nm][k].ndim == 1:
+                    out[nm][k][j] = est[nm][k][0]
+                else:
+                    out[nm][k][..., j] = est[nm][k][..., 0]
+    return out
+
+
+def _total(d):
+    """statistical ⊕ extrapolation (|Q_0 − Q(h)|)."""
+    return np.hypot(d["stat"], d["value"] - d["fine"])
+
+
+def analyse_cell(cell, data, windows=WINDOWS) -> list:
+    """The CSV rows of one cell (one per |n|² class) from its cached arrays; windows: the fit windows
+    (units of 1/Γ_stat; MAIN_WINDOW is always among them)."""
+    windows = tuple(sorted(set(float(w) for w in windows) | {MAIN_WINDOW}))
+    labels = np.asarray(data["labels"])
+    gs, gse = np.asarray(data["hmc_gamma"], float), np.asarray(data["hmc_gamma_err"], float)
+    est = class_estimates(data["Z"], data["lags"], gs, windows=windows)
+    ctl = {1: class_estimates(data["Zc"], data["control_lags"], gs[:1], normalise=True, windows=windows)}
+    est = combine(est, labels, ctl)
+    rel = gse / gs
+    rows = []
+    for j, K in enumerate(labels):
+        row = dict(g=cell.g, nmax=cell.nmax, n2=int(K), n=math.sqrt(K), gamma_stat=gs[j], gamma_stat_err=gse[j],
+                   gamma_stat_run=est["gamma_run"]["value"][j], gamma_stat_run_err=_total(est["gamma_run"])[j],
+                   controlled=int(K in ctl), dt_extrapolated=1, levels=cell.levels, dt=cell.dt,
+                   realizations=cell.realizations)
+        for w in windows:
+            d = est[f"gamma_dyn_{w:g}"]
+            r = d["value"][j] / gs[j]
+            r_err = math.hypot(_total(d)[j] / gs[j], r * rel[j])
+            suffix = "" if w == MAIN_WINDOW else f"_w{w:g}"
+            row[f"ratio{suffix}"], row[f"ratio{suffix}_err"] = r, r_err
+            if w == MAIN_WINDOW:
+                row["gamma_dyn"], row["gamma_dyn_err"] = d["value"][j], _total(d)[j]
+                row["ratio_order"], row["ratio_order_err"] = d["order"][j], d["order_err"][j]
+        for k in DEPARTURE_K:
+            d = est[f"departure_{k}"]
+            # the sampler's error of Γ_stat moves the time k/Γ_stat: δ ≈ (1 + dep) k ratio δΓ/Γ
+            row[f"departure_{k}"] = d["value"][j]
+            row[f"departure_{k}_err"] = math.hypot(_total(d)[j], (1 + d["value"][j]) * k * row["ratio"] * rel[j])
+        for nm in ("relvar", "beta"):
+            row[nm], row[f"{nm}_err"] = est[nm]["value"][j], _total(est[nm])[j]
+        rows.append(row)
+    return rows
+
+
+def dynamic_exponent(rows, nmin=2.0):
+    """z = d ln Γ_dyn / d ln|n| by weighted least squares over the classes nmin <= |n| <= n_max with
+    finite Γ_dyn (errors of ln Γ_dyn from the rows, taken as independent): (z, error, classes used)."""
+    nmax = max(r["nmax"] for r in rows)
+    use = [r for r in rows if nmin <= r["n"] <= nmax and np.isfinite(r["gamma_dyn"]) and r["gamma_dyn"] > 0
+           and np.isfinite(r["gamma_dyn_err"]) and r["gamma_dyn_err"] > 0]
+    if len(use) < 3:
+        return math.nan, math.nan, 0
+    x = np.log([r["n"] for r in use])
+    y = np.log([r["gamma_dyn"] for r in use])
+    w = (np.array([r["gamma_dyn"] / r["gamma_dyn_err"] for r in use])) ** 2
+    X = np.stack([np.ones_like(x), x], 1)
+    cov = np.linalg.inv(X.T @ (w[:, None] * X))
+    beta = cov @ X.T @ (w * y)
+    chi2 = float(np.sum(w * (y - X @ beta) ** 2)) / max(len(use) - 2, 1)
+    return float(beta[1]), float(math.sqrt(cov[1, 1] * max(chi2, 1.0))), len(use)
+
+
+def verdict(rows) -> str:
+    """The words of one cell's verdict from its rows (resolved classes only: total error of the
+    ratio <= RESOLVED_MAX): "quasi-linear within X %" (X the largest |ratio − 1| + error), or "C(t)
+    departs from one exponential by Y ± Z % at |n| >= n*" (Y the error-weighted mean of
+    1 − ratio over the departing classes from the smallest departing |n| up)."""
+    ok = [r for r in rows if np.isfinite(r["ratio"]) and np.isfinite(r["ratio_err"]) and r["ratio_err"] <= RESOLVED_MAX]
+    if not ok:
+        return "not resolved (no class with a ratio error <= %g)" % RESOLVED_MAX
+    dep = [r for r in ok if abs(r["ratio"] - 1) > max(3 * r["ratio_err"], DEPART_MIN)]
+    span = f"|n| = {min(r['n'] for r in ok):.3g} … {max(r['n'] for r in ok):.3g}"
+    if not dep:
+        x = max(abs(r["ratio"] - 1) + r["ratio_err"] for r in ok)
+        return f"quasi-linear within {100 * x:.1f} % ({span}, {len(ok)} classes)"
+    nstar = min(r["n"] for r in dep)
+    sel = [r for r in ok if r["n"] >= nstar]
+    w = np.array([1 / r["ratio_err"] ** 2 for r in sel])
+    y = np.array([1 - r["ratio"] for r in sel])
+    m, e = float(np.sum(w * y) / np.sum(w)), float(1 / math.sqrt(np.sum(w)))
+    return (f"C(t) departs from one exponential by {100 * m:.1f} ± {100 * e:.1f} % at |n| >= {nstar:.3g} "
+            f"({len(dep)} of {len(ok)} resolved classes beyond 3σ; {span})")
+
+
+HEAD = ("g", "nmax", "n2", "gamma_stat", "gamma_stat_err", "gamma_stat_run", "gamma_stat_run_err", "gamma_dyn",
+        "gamma_dyn_err", "ratio", "ratio_err")
+TAIL = ("departure_1", "departure_1_err", "departure_2", "departure_2_err", "departure_3", "departure_3_err",
+           "relvar", "relvar_err", "beta", "beta_err", "ratio_order", "ratio_order_err", "dt_extrapolated",
+           "controlled", "levels", "dt", "realizations")
+
+
+def write_csv(path, rows):
+    """dynamics_map.csv: HEAD, the ratio of every other window (ratio_w<w>, ratio_w<w>_err), TAIL."""
+    extra = sorted({k for r in rows for k in r if k.startswith("ratio_w")}, key=lambda k: (float(k[7:].split("_")[0]), k))
+    cols = HEAD + tuple(extra) + TAIL
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for r in rows:
+            w.writerow([f"{r[c]:.6g}" if isinstance(r[c], float) else r[c] for c in cols])
+
+
+def coverage(rows, g, nmax):
+    """(met, text) of the coverage goal of one cell: |n|² = 1 to <= TARGET_N1 (g = 0.01, 0.02,
+    0.05 only), every class |n|² >= 2 with a finite ratio to <= TARGET_OTHER."""
+    r1 = [r for r in rows if r["n2"] == 1]
+    others = [r for r in rows if r["n2"] >= 2 and np.isfinite(r["ratio"])]
+    bad = [r for r in others if not r["ratio_err"] <= TARGET_OTHER]
+    parts, met = [], True
+    if g in (0.01, 0.02, 0.05) and r1:
+        ok1 = r1[0]["ratio_err"] <= TARGET_N1
+        met &= ok1
+        parts.append(f"|n|²=1: {r1[0]['ratio_err']:.3f} ({'met' if ok1 else 'not met'})")
+    met &= not bad
+    worst = max((r["ratio_err"] for r in others), default=math.nan)
+    parts.append(f"|n|²>=2: {len(others) - len(bad)}/{len(others)} classes <= {TARGET_OTHER} (worst {worst:.3f})")
+    return met, "; ".join(parts)
+
+
+def _fmt(x, e):
+    return "–" if not np.isfinite(x) else f"{x:.3f} ± {e:.3f}"
+
+
+def draw(outdir, rows):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for ax, q, lab in ((axes[0], "ratio", "Γ_dyn/Γ_stat (window [0, 2]/Γ_stat)"),
+                       (axes[1], "relvar", "κ2/κ1² (relative variance of rates)")):
+        for nmax, mk in ((4, "s"), (8, "o"), (16, "^")):
+            for g in sorted({r["g"] for r in rows}):
+                sel = [r for r in rows if r["g"] == g and r["nmax"] == nmax and np.isfinite(r[q])
+                       and r[f"{q}_err"] < 0.1]
+                if sel:
+                    ax.errorbar([r["n"] for r in sel], [r[q] for r in sel], [r[f"{q}_err"] for r in sel],
+                                marker=mk, ms=3, lw=0.8, capsize=1.5, label=f"g={g:g}, n_max={nmax}")
+        ax.axhline(1.0 if q == "ratio" else 0.0, color="k", lw=0.6)
+        ax.set_xscale("log")
+        ax.set_xlabel("|n|")
+        ax.set_ylabel(lab)
+    axes[0].legend(fontsize=5, ncol=2)
+    fig.tight_layout()
+    fig.savefig(os.path.join(outdir, "dynamics_ratio.png"), dpi=110)
+    plt.close(fig)
+
+
+def page(cells, rows_by_cell, missing, argv, wall, budget_s, measured=(0.0, 0.0)) -> str:
+    """dynamics.md: the verdicts per cell, the coverage, z, the table of |n|² = 1 and the missing cells."""
+    L = ["# The dynamics map: is C(t) one exponential at every scale?", "",
+         "Generated by `python -m validation report --dynamics " + " ".join(a for a in argv if a != "--dynamics")
+         + "` (validation.report.dynamics; every verdict below is computed from the numbers in "
+         "`dynamics_map.csv`).", "",
+         f"Wall time of this generation: {wall / 60:.1f} min (cached cells only redraw). Budget of the "
+         f"plan: {budget_s / 3600:.2f} CPU-hours projected by the report's cost model "
+         f"(`validation.report.plan.MS_PER_UNIT`); the finished cells took {measured[0]:.0f} s of compute "
+         f"against {measured[1]:.0f} s projected for them (compute seconds summed over the cells' runs, on the "
+         "machine that made the page).", "",
+         "Method: per cell, R HMC chains give the exact Γ_stat per |n|² class and each chain's final "
+         "state starts one Langevin realization; the dynamics run at coupled levels dt, dt/2 (dt/4 at "
+         "n_max = 4, which checks the observed order) from one Brownian path, dt = C/Γ_nl with C = 0.4 "
+         "(g <= 0.02), 0.2 (g <= 0.2), 0.1 (above), capped at 0.05/Γ_1; |n|² = 1 with the control "
+         "variate. Values are the dt → 0 extrapolation 2Q(dt/2) − Q(dt); errors are the jackknife over "
+         "realizations ⊕ |extrapolated − finest level| ⊕ the sampler's error of Γ_stat.", ""]
+    L += ["## Verdict per cell", "", "| g | n_max | verdict | coverage goal |", "|---|---|---|---|"]
+    for c in cells:
+        rows = rows_by_cell.get((c.g, c.nmax))
+        if rows is None:
+            L.append(f"| {c.g:g} | {c.nmax} | missing (projected {DP.cell_cost(c):.0f} core-s) | – |")
+            continue
+        met, txt = coverage(rows, c.g, c.nmax)
+        L.append(f"| {c.g:g} | {c.nmax} | {verdict(rows)} | {'met' if met else 'not met'}: {txt} |")
+    L += ["", "## |n|² = 1 (control variate) and the shape of C(t)", "",
+          "| g | n_max | Γ_stat (HMC) | Γ_stat (run) | ratio [0,1] | ratio [0,2] | ratio [0,3] | e²C(2/Γ)−1 | κ2/κ1² | β | order |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for c in cells:
+        rows = rows_by_cell.get((c.g, c.nmax))
+        if rows is None:
+            continue
+        r = rows[0]
+        L.append(f"| {c.g:g} | {c.nmax} | {_fmt(r['gamma_stat'], r['gamma_stat_err'])} | "
+                 f"{_fmt(r['gamma_stat_run'], r['gamma_stat_run_err'])} | {_fmt(r.get('ratio_w1', math.nan), r.get('ratio_w1_err', math.nan))} | "
+                 f"{_fmt(r['ratio'], r['ratio_err'])} | {_fmt(r.get('ratio_w3', math.nan), r.get('ratio_w3_err', math.nan))} | "
+                 f"{_fmt(r['departure_2'], r['departure_2_err'])} | {_fmt(r['relvar'], r['relvar_err'])} | "
+                 f"{_fmt(r['beta'], r['beta_err'])} | {_fmt(r['ratio_order'], r['ratio_order_err'])} |")
+    L += ["", "## The largest classes: shape of C(t) at high |n|", "",
+          "Error-weighted means over the classes with |n| >= n_max/2 (resolved: ratio error <= 0.05).", "",
+          "| g | n_max | classes | ratio | κ2/κ1² | β |", "|---|---|---|---|---|---|"]
+    for c in cells:
+        rows = rows_by_cell.get((c.g, c.nmax))
+        if rows is None:
+            continue
+        sel = [r for r in rows if r["n"] >= c.nmax / 2 and r["ratio_err"] <= RESOLVED_MAX]
+        if not sel:
+            continue
+        cells_txt = []
+        for q in ("ratio", "relvar", "beta"):
+            s2 = [r for r in sel if np.isfinite(r[q]) and r[f"{q}_err"] > 0]
+            w = np.array([1 / r[f"{q}_err"] ** 2 for r in s2])
+            cells_txt.append(_fmt(float(np.sum(w * [r[q] for r in s2]) / np.sum(w)), float(1 / math.sqrt(np.sum(w))))
+                             if s2 else "–")
+        L.append(f"| {c.g:g} | {c.nmax} | {len(sel)} | " + " | ".join(cells_txt) + " |")
+    L += ["", "## Dynamic exponent", ""]
+    have = [(c, rows_by_cell[(c.g, c.nmax)]) for c in cells if (c.g, c.nmax) in rows_by_cell]
+    if have:
+        best = min(have, key=lambda cr: (-cr[0].nmax, cr[0].g))
+        z, ze, n = dynamic_exponent(best[1])
+        eta, s1, s2 = ETA
+        L += [f"z = d ln Γ_dyn/d ln|n| over the classes 2 <= |n| <= n_max at the smallest g of the largest "
+              f"finished n_max (g = {best[0].g:g}, n_max = {best[0].nmax}, {n} classes, weighted least squares, "
+              "errors scaled by √(χ²/dof) when above 1):", "",
+              f"z = {z:.3f} ± {ze:.3f}", "",
+              f"beside 4 − η = {4 - eta:.3f} ± {math.hypot(s1, s2):.3f} (η = {eta} ± {s1} ± {s2}, the scaling "
+              "study's headline, validation/reports/scaling/scaling.md), the SCE's 3 and the SCSA's 4 − 0.821 = 3.179.",
+              ""]
+        small, nxt = min(DP.FULL_G), 2 * best[0].nmax
+        extra = DP.plan([small], [nxt])[0]
+        L.append(f"A cell at g = {small:g}, n_max = {nxt} (the next lattice for z) would cost "
+                 f"{DP.cell_cost(extra):.0f} core-s by the cost model.")
+    if missing:
+        L += ["", "## Missing cells", "", "| g | n_max | projected core-s |", "|---|---|---|"]
+        L += [f"| {c.g:g} | {c.nmax} | {DP.cell_cost(c):.0f} |" for c in missing]
+    L += ["", "Figure: `dynamics_ratio.png` (Γ_dyn/Γ_stat and κ2/κ1² per class against |n|).", ""]
+    return "\n".join(L)
+
+
+def build(outdir, cells, argv=(), progress=True, executor=None, run_missing=True, windows=WINDOWS):
+    """Run (or load) every cell in plan order, then write dynamics_map.csv, the figure and
+    dynamics.md; returns {(g, nmax): rows}."""
+    t0 = time.perf_counter()
+    cache = os.path.join(outdir, "cache")
+    os.makedirs(cache, exist_ok=True)
+    if run_missing:
+        for c in cells:
+            DP.run_cell(c, cache, executor=executor, progress=progress)
+    rows_by_cell, missing, measured = {}, [], [0.0, 0.0]
+    for c in cells:
+        d = DP.load_cell(cache, c)
+        if d is None:
+            missing.append(c)
+        else:
+            rows_by_cell[(c.g, c.nmax)] = analyse_cell(c, d, windows)
+            measured[0] += d["hmc_seconds"] + d["levels_seconds"]
+            measured[1] += DP.cell_cost(c)
+    allrows = [r for c in cells for r in rows_by_cell.get((c.g, c.nmax), [])]
+    write_csv(os.path.join(outdir, "dynamics_map.csv"), allrows)
+    if allrows:
+        draw(outdir, allrows)
+    budget = sum(DP.cell_cost(c) for c in cells)
+    with open(os.path.join(outdir, "dynamics.md"), "w") as fh:
+        fh.write(page(cells, rows_by_cell, missing, list(argv), time.perf_counter() - t0, budget, measured))
+    return rows_by_cell
+
+
+def _fail(msg) -> int:
+    sys.stderr.write(f"{PROG}: error: {msg}\n")
+    return 2
+
+
+def run(args, argv=()) -> int:
+    """The ``--dynamics`` command for parsed report arguments; 0, or 2 with a one-line message."""
+    windows = getattr(args, "windows", None)
+    if windows is not None and not all(0 < w <= 10 for w in windows):
+        return _fail(f"--windows must lie in (0, 10], got {','.join(f'{w:g}' for w in windows)}")
+    levels = getattr(args, "levels", None)
+    if levels is not None and levels < 2:
+        return _fail(f"--levels must be an integer >= 2, got {levels}")
+    if args.nmax is not None and args.nmax < 2:
+        return _fail(f"--nmax must be an integer >= 2, got {args.nmax}")
+    if args.workers < 1:
+        return _fail(f"--workers must be >= 1, got {args.workers}")
+    gs = tuple(args.g) if args.g else (DP.QUICK_G if args.quick or args.tiny else DP.FULL_G)
+    cells = DP.plan(gs, None if args.nmax is None else [args.nmax], quick=args.quick, tiny=args.tiny, seed=args.seed)
+    if levels is not None:
+        cells = [DP.Cell(**dict(c.__dict__, levels=int(levels))) for c in cells]
+    if args.dry_run:
+        tot = 0.0
+        for c in cells:
+            k = DP.cell_cost(c)
+            tot += k
+            print(f"cell g={c.g:<6g} nmax={c.nmax} levels={c.levels} dt={c.dt:.4g} T={c.time:.3g} "
+                  f"R={c.realizations} hmc_traj={c.trajectories} core-s={k:.0f} key={DP.cell_key(c)}")
+        print(f"projected: {tot:.0f} core-s = {tot / 3600:.2f} CPU-hours "
+              f"({tot / 60 / max(args.workers, 1):.1f} min on {args.workers} workers)")
+        return 0
+    try:
+        build(args.out, cells, argv=argv, progress=not args.no_progress, windows=windows or WINDOWS)
+    except (ValueError, RuntimeError, ArithmeticError) as e:
+        return _fail(e)
+    return 0

@@ -1,0 +1,168 @@
+"""The runs of the dynamics map (`validation.report.dynamics`): one cell per (g, n_max), each exact
+equilibrium statics and initial states from HMC chains and the Langevin dynamics at coupled time-step
+levels (`validation.multilevel.simulate_levels`) with the control variate of |n|² = 1; cached by the
+cell's resolved parameters, checkpointed and resumable.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import time as _time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+import sce
+
+from .. import sampling
+from ..api import EQUILIBRIUM_BURN_IN, build_spec, control_rate_default
+from ..engine.runner import load_arrays, save_arrays, write_checked
+from ..multilevel import simulate_levels
+from . import cache as RR
+from .plan import MS_PER_UNIT, gamma_1
+
+__all__ = ["FULL_G", "QUICK_G", "NMAX", "NMAX_LARGE", "NMAX_LARGE_G", "step_constant", "Cell", "plan", "cell_key",
+           "cell_cost", "run_cell", "load_cell", "cached"]
+
+FULL_G = (0.001, 0.003, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
+QUICK_G = (0.05, 1.0)
+NMAX = (4, 8)
+#: n_max = 16 where the budget reaches (the plan's order puts these last): the smallest g for the dynamic
+#: exponent z in the nonlinear range, g = 0.01 beside it, and the linear end
+NMAX_LARGE = 16
+NMAX_LARGE_G = (0.001, 0.01, 1.0, 2.0, 5.0)
+#: bump when the meaning of a cached cell changes
+VERSION = 1
+
+
+def step_constant(g) -> float:
+    """The coarse level's step constant C of dt = C/Γ_nl (Γ_nl the largest explicit rate,
+    `validation.spec.build_spec`'s gamma_explicit). From the measured stability table at n_max = 8
+    (docs/numerics.md, "Coupled time-step levels": the top class's statics bias is 0.35 % at C = 0.4,
+    g = 0.01, and −0.26 % at C = 0.2, g = 0.05, where C = 0.4 costs −1.2 %): C = 0.4 for g <= 0.02,
+    0.2 for g <= 0.2; above, where γ = g n_max reaches the default rule's regime (C = 0.1 at γ >= 10),
+    0.1. The remaining O(dt) bias is extrapolated away by the levels."""
+    return 0.4 if g <= 0.02 else (0.2 if g <= 0.2 else 0.1)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One cell of the dynamics map: a coupling g and a lattice n_max with its run parameters."""
+
+    g: float
+    nmax: int
+    levels: int
+    dt: float            # the coarsest level's step
+    time: float          # measured duration per realization
+    max_lag: float
+    realizations: int
+    trajectories: int    # measured HMC trajectories per chain (the sampler's Γ_stat)
+    seed: int
+
+    def spec(self) -> dict:
+        d = asdict(self)
+        d.update(kind="dynamics-map", version=sce.__version__, cache_version=VERSION, burn_in=EQUILIBRIUM_BURN_IN,
+                 control_class=1, control_rate=float(f"{control_rate_default(self.g, self.nmax, 1):.10g}"))
+        return d
+
+
+def _cell(g, nmax, seed, quick, tiny):
+    G1 = gamma_1(g, nmax)
+    gnl = build_spec(g, nmax).gamma_explicit
+    # the step resolves the slowest class's window too: at least 20 steps per 1/Γ_1
+    dt = float(f"{min(step_constant(g) / gnl, 0.05 / G1):.4g}")
+    if tiny:
+        return Cell(g, nmax, 2, dt, 2.0 / G1, 1.5 / G1, 3, 10, seed)
+    # T = 8/Γ_1 (the measured Γ_stat of |n|² = 1 is 0.5–1 Γ_1), lags to 6/Γ_1: 3/Γ_stat at Γ_stat >= Γ_1/2
+    R = 4 if quick else 10
+    T = (4.0 if quick else 8.0) / G1
+    levels = 3 if (nmax == 4 and not quick) else 2   # the cheap cells check the observed order
+    return Cell(g, nmax, levels, dt, T, 0.75 * T, R, 40 if quick else 200, seed)
+
+
+def plan(gs=FULL_G, nmaxs=None, *, quick=False, tiny=False, seed=2024, large=True) -> list:
+    """The cells in the order they run: n_max = 4 at every g, then 8, then NMAX_LARGE at
+    NMAX_LARGE_G (large=True; `nmaxs` overrides the n_max list). Cell (g_i, n_max) is seeded
+    seed + 1000 i + n_max."""
+    gs = [float(g) for g in gs]
+    default = nmaxs is None
+    if default:
+        nmaxs = list(NMAX) + ([NMAX_LARGE] if large and not (quick or tiny) else [])
+    cells = []
+    for n in nmaxs:
+        for i, g in enumerate(gs):
+            if default and n == NMAX_LARGE and g not in NMAX_LARGE_G:
+                continue
+            cells.append(_cell(g, int(n), seed + 1000 * i + int(n), quick, tiny))
+    return cells
+
+
+def cell_key(cell: Cell) -> str:
+    """The cache key of a cell: a hash of its resolved parameters."""
+    return hashlib.sha256(json.dumps(cell.spec(), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def cell_cost(cell: Cell) -> float:
+    """Projected core-seconds by the report's cost model (`validation.report.plan.MS_PER_UNIT`, grid
+    area (4 n_max + 1)² relative to n_max = 20, floor 0.3): the levels' realization-steps
+    R (T/dt)(2^L − 1), plus the HMC chains' trajectories × 8 forces."""
+    area = max(((4 * cell.nmax + 1) / 81.0) ** 2, 0.3)
+    steps = cell.realizations * math.ceil(cell.time / cell.dt) * (2 ** cell.levels - 1)
+    forces = cell.realizations * (cell.trajectories + EQUILIBRIUM_BURN_IN) * 8
+    return (steps * MS_PER_UNIT["langevin"] + forces * MS_PER_UNIT["hmc"]) * 1e-3 * area
+
+
+def _paths(cache_dir, cell):
+    k = cell_key(cell)
+    return k, os.path.join(cache_dir, k + ".npz"), os.path.join(cache_dir, k + ".json")
+
+
+def cached(cache_dir, cell) -> bool:
+    """Whether the cell's result is in the cache, intact (`cache.cached_entry`: a damaged entry is
+    reported in one line, removed and recomputed)."""
+    return RR.cached_entry(cache_dir, cell_key(cell))
+
+
+def run_cell(cell: Cell, cache_dir, executor=None, progress=False) -> str:
+    """Run one cell (or find it cached): R HMC chains (SCSA masses, EQUILIBRIUM_BURN_IN tuned
+    trajectories, then `trajectories` measured: the exact Γ_stat per class, and each chain's final
+    state the initial state of one realization), then the coupled levels from those states with the
+    control variate of |n|² = 1 (companion rate `validation.api.control_rate_default`). Saves the
+    per-realization level rows (`validation.multilevel.MultilevelResult.rows`). Returns the key."""
+    key, npz, js = _paths(cache_dir, cell)
+    if cached(cache_dir, cell):
+        return key
+    os.makedirs(cache_dir, exist_ok=True)
+    t0 = _time.perf_counter()
+    hmc = sampling.sample(cell.g, cell.nmax, chains=cell.realizations, trajectories=cell.trajectories,
+                          burn_in=EQUILIBRIUM_BURN_IN, seed=cell.seed + 1, executor=executor,
+                          checkpoint=os.path.join(cache_dir, key + ".hmc.ckpt"))
+    t1 = _time.perf_counter()
+    initial = dict(states=hmc.states, g=hmc.g, nmax=hmc.nmax, dealias=hmc.dealias, seed=hmc.seed)
+    m = simulate_levels(cell.g, cell.nmax, levels=cell.levels, dt=cell.dt, time=cell.time, max_lag=cell.max_lag,
+                        initial=initial, seed=cell.seed, control_class=1,
+                        control_rate=cell.spec()["control_rate"], executor=executor, progress=progress,
+                        checkpoint=os.path.join(cache_dir, key + ".levels.ckpt"))
+    t2 = _time.perf_counter()
+    save_arrays(npz, dict(Z=m.rows["levels"], Zc=m.rows["control"], lags=m.lags, control_lags=m.rows["control_lags"],
+                          dts=np.array(m.dts), labels=m.labels, hmc_gamma=hmc.n2class.gamma_static,
+                          hmc_gamma_err=hmc.n2class.gamma_static_err, hmc_labels=hmc.n2class.labels,
+                          hmc_seconds=t1 - t0, levels_seconds=t2 - t1))
+    write_checked(js, json.dumps(dict(cell.spec(), key=key, hmc_seconds=t1 - t0, levels_seconds=t2 - t1,
+                                      finished_utc=_time.strftime("%Y-%m-%dT%H:%M:%SZ", _time.gmtime())),
+                                 indent=1).encode())
+    for ext in (".hmc.ckpt", ".levels.ckpt"):   # the finished cell no longer needs its checkpoints
+        shutil.rmtree(os.path.join(cache_dir, key + ext), ignore_errors=True)
+    return key
+
+
+def load_cell(cache_dir, cell) -> dict | None:
+    """The cached arrays of a cell (None when it is not cached)."""
+    if not cached(cache_dir, cell):
+        return None
+    _, npz, _ = _paths(cache_dir, cell)
+    a = load_arrays(npz)
+    return {k: (v.item() if v.ndim == 0 else v) for k, v in a.items()}
