@@ -32,7 +32,7 @@ def run_long_fuzz_profile(test_file, examples: str, selection: str):
 
     root = str(Path(__file__).resolve().parents[1])
     env = dict(os.environ, PYTHONPATH=root, SCE_FUZZ_EXAMPLES=os.environ.get("SCE_FUZZ_EXAMPLES", examples))
-    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", str(test_file),
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-n", "0", "-p", "no:cacheprovider", str(test_file),
                         "-k", selection], cwd=root, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-3000:]
 

@@ -253,6 +253,7 @@ def test_api_index_is_current():
         "docs/api/index.md is stale: python docs/api/build.py --index"
 
 
+@pytest.mark.slow
 def test_api_reference_builds_with_every_public_name(tmp_path):
     pytest.importorskip("pdoc")
     names = API.module_names()

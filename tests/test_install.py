@@ -188,7 +188,9 @@ CHECKS = {
 }
 
 
-@pytest.mark.parametrize("cmd", COMMANDS)
+# the target-error runs take ~30 s each: in the slow set
+@pytest.mark.parametrize("cmd", [pytest.param(c, marks=pytest.mark.slow) if "--target-error" in c else c
+                                 for c in COMMANDS])
 def test_readme_command(installed, cmd):
     """The README's command, run from an empty directory outside the checkout on the fresh install."""
     run = installed[0]
@@ -213,13 +215,16 @@ def test_bad_input_is_one_line_exit_2(installed):
         assert out.stderr.count("\n") == 1 and "error" in out.stderr, f"{cmd}: {out.stderr!r}"
 
 
-def test_commands_write_nothing(installed):
+@pytest.mark.parametrize("long", [False, pytest.param(True, marks=pytest.mark.slow)])
+def test_commands_write_nothing(installed, long):
     """After every command above (and a rerun of the ones that print, for the cache): the working
-    directory is still empty and the installed packages are unchanged."""
+    directory is still empty and the installed packages are unchanged. The target-error runs (~30 s
+    each) in the slow set."""
     run, purelib, work = installed
     before = _snapshot(purelib / p for p in PACKAGES)
     for cmd in COMMANDS + ["sce-solve --g 0.1 --nmax 20 --json"]:
-        run(cmd)
+        if long or "--target-error" not in cmd:
+            run(cmd)
     assert list(work.iterdir()) == []
     assert _snapshot(purelib / p for p in PACKAGES) == before
 

@@ -69,11 +69,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sce import theories as _registry
-from sce.cli_util import INTERRUPTED, ArgumentParser, HelpFormatter, dumps, json_value, number_list
+from sce.cli_util import (INTERRUPTED, ArgumentParser, HelpFormatter, dumps, json_value, number_list, output_file,
+                          wrote)
 
 from .api import coarse_dt, simulate
 from .bridge import lattice_theories, theory_dynamic
 from .engine.lattice import CompactLattice
+from .engine.runner import write_atomic
 from .richardson import richardson
 
 __all__ = ["REAL_TIME", "VERDICT_SEED", "QUICK_SEED", "verdict_from_dict", "compare", "run_verdict", "GVerdict",
@@ -505,6 +507,7 @@ def run(a) -> int:
         raise ValueError(f"workers must be >= 1, got {a.workers}")
     if a.dt is not None and not (math.isfinite(a.dt) and a.dt > 0):
         raise ValueError(f"dt must be > 0, got {a.dt}")
+    out = output_file("--out", a.out, (".json",), ".json") if a.out else None  # before any work
     t = base["time"]
     if t is None:  # the real settings: per-g durations
         t = [REAL_TIME.get(g, REAL_TIME_OTHER) for g in a.g]
@@ -513,9 +516,9 @@ def run(a) -> int:
     v = run_verdict(a.g, base["nmax"], time=t, realizations=base["realizations"],
                     dt=a.dt, levels=base["levels"], seed=base["seed"], workers=a.workers,
                     progress=not a.no_progress)
-    if a.out:
-        with open(a.out, "w") as fh:
-            fh.write(dumps(v.to_dict()))
+    if out:
+        write_atomic(out, (dumps(v.to_dict()) + "\n").encode())
+        wrote(out, getattr(a, "prog", None))
     if a.json:
         sys.stdout.write(dumps(v.to_dict()) + "\n")
     else:
@@ -527,6 +530,7 @@ def main(argv=None) -> int:
     """``python -m validation.verdict`` (the same as ``python -m validation verdict``)."""
     p = ArgumentParser(prog="python -m validation.verdict", description=DESCRIPTION, formatter_class=HelpFormatter)
     add_arguments(p)
+    p.set_defaults(prog=p.prog)
     a = p.parse_args(argv)
     try:
         return run(a)

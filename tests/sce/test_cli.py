@@ -135,6 +135,7 @@ def test_discrete_disk_and_skips(capsys):
     assert "--discrete runs it" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_theory_both_json(capsys):
     from sce.screened import solve_screened_lattice
 
@@ -262,6 +263,7 @@ def test_discrete_above_the_default_limit():
         assert m["gamma_discrete_shell"] == pytest.approx(float(ls.shell[int(m["n"]) - 1]), rel=1e-10)
 
 
+@pytest.mark.slow
 def test_theory_scsa_numbers(capsys):
     """--theory scsa prints the screened theory's values: the continuum solve and the lattice solve."""
     from sce.screened import solve_screened_continuous, solve_screened_lattice
@@ -348,6 +350,7 @@ def _lines(fig):
             for i, ax in enumerate(fig.axes) for l in ax.get_lines()}
 
 
+@pytest.mark.slow
 def test_plot_draws_what_the_table_shows(tmp_path):
     """The plotted lines, read back from the Figure, are the JSON numbers: the SCE curve, the discrete
     shell values, and with --theory both the SCSA's continuum and shell values."""

@@ -165,6 +165,7 @@ def prop_solve_continuous(g, nmax):
         check_continuous(sol, float(g), float(nmax))
 
 
+@pytest.mark.slow
 @settings(FAST, max_examples=25)
 @given(G_ANY, NMAX_ANY)
 @example(1e-300, math.inf)  # Γ at the scale 1/g = 1e300 overflows float64: refused

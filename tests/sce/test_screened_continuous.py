@@ -145,7 +145,7 @@ def _syn_gamma_quad(q):
     return sum(quad(inner, a, b, epsabs=0, epsrel=1e-12, limit=400)[0] for a, b in zip(e[:-1], e[1:]))
 
 
-@pytest.mark.parametrize("q", [0.97, pytest.param(0.3, marks=pytest.mark.slow),
+@pytest.mark.parametrize("q", [pytest.param(0.97, marks=pytest.mark.slow), pytest.param(0.3, marks=pytest.mark.slow),
                                pytest.param(1.4, marks=pytest.mark.slow)])
 def test_quadrature_of_nonanalytic_functions(q):
     """The Γ quadrature with interpolated b and R that carry the one-sided powers at 1 and 2 and the
@@ -183,8 +183,7 @@ def test_bubble_quadrature_bare():
 
 
 # ----------------------------------------------------------------------------- solutions
-@pytest.mark.parametrize("g", [pytest.param(0.0, marks=pytest.mark.slow), pytest.param(0.05, marks=pytest.mark.slow),
-                               0.5, pytest.param(3.0, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("g", [pytest.param(g, marks=pytest.mark.slow) for g in (0.0, 0.05, 0.5, 3.0)])
 def test_zero_bubble_is_the_bare_continuum_sce(g):
     """P = 0 must give eq:cont integ eq (solve_continuous: an exact ODE method, 1e-10)."""
     b = solve_screened_continuous(g, 8, screened=False)
@@ -201,19 +200,20 @@ def test_zero_bubble_no_cutoff():
     assert np.max(np.abs(b.gamma(n) / c.gamma(n) - 1)) < 1e-8
 
 
-@pytest.mark.parametrize("q", [1.0, 5.3, 7.99, 9.7])
+@pytest.mark.parametrize("q", [pytest.param(q, marks=pytest.mark.slow) for q in (1.0, 5.3, 7.99, 9.7)])
 def test_gamma_by_independent_quadrature(sol8, q):
     """Γ(q) from the solver vs the equation's right side by the independent nested quadrature
     (off-grid q; 7.99 within 1e-3 of n_max, 9.7 above it)."""
     assert _Ref(sol8).gamma(q) == pytest.approx(sol8.gamma(q), rel=5e-10)
 
 
-@pytest.mark.parametrize("p", [1.3, 8.0, 12.5, 15.9984])
+@pytest.mark.parametrize("p", [pytest.param(p, marks=pytest.mark.slow) for p in (1.3, 8.0, 12.5, 15.9984)])
 def test_bubble_by_independent_quadrature(sol8, p):
     """P(p) vs its equation by nested quadrature: at n_max (where P is only C²) and 1e-4 below 2 n_max."""
     assert _Ref(sol8).bubble(p) == pytest.approx(sol8.bubble(p), rel=5e-10)
 
 
+@pytest.mark.slow
 def test_bubble_at_the_edge(sol8):
     """Within d_min of 2 n_max (beyond the last node) P comes from ln(P/ε^{7/2}) extrapolated to
     the edge: against the independent nested quadrature of P's equation at those p, and P(2 n_max) = 0."""
@@ -224,11 +224,13 @@ def test_bubble_at_the_edge(sol8):
     assert sol8.bubble(16.0) == 0.0 and sol8.bubble_full(20.0) == 0.0
 
 
+@pytest.mark.slow
 def test_no_cutoff_quad_fast():
     s = solve_screened_continuous(1.0, math.inf, n_range=(0.1, 3.0), h=math.log(2) / 6, decades_below=3)
     assert _Ref(s, eps=1e-9, outer_nodes=False).gamma(0.7) == pytest.approx(s.gamma(0.7), rel=1e-7)
 
 
+@pytest.mark.slow
 def test_screening_lowers_gamma(sol8):
     c = solve_continuous(0.05, 8)
     n = np.arange(1, 9, dtype=float)
@@ -236,6 +238,7 @@ def test_screening_lowers_gamma(sol8):
     assert np.all(r < 1) and np.all(np.diff(r) > 0)  # strongest at small n
 
 
+@pytest.mark.slow
 def test_solution_api(sol8):
     """Node arrays, continuity at n_max (Γ C¹, P continuous), ranges, local exponent."""
     assert sol8.n[sol8.i_one] == 8.0 and sol8.residual < 1e-10

@@ -95,7 +95,7 @@ def test_crossover_note_cases():
     assert crossover_note(None, None, 1) == (None, "n_c = n/a")
 
 
-@pytest.mark.parametrize("theory", ["scsa", "both"])
+@pytest.mark.parametrize("theory", [pytest.param(t, marks=pytest.mark.slow) for t in ("scsa", "both")])
 def test_material_columns_for_every_theory(theory):
     """--material graphene keeps the material header and the SI columns under --theory scsa|both; the
     ⟨ξξ⟩ column is ℓ_ξ²/(2Γ) of each theory's Γ (eq:xi scaling), ℓ_ξ⁴ = 2 k_B T L²/((2π)⁴ E h), and
@@ -167,6 +167,7 @@ def _vlines(fig):
     return {l.get_label(): l.get_xdata()[0] for l in fig.axes[0].get_lines() if l.get_label().startswith("$n_c")}
 
 
+@pytest.mark.slow
 def test_plot_marks_each_crossover_on_the_lattice():
     from sce import solve as cli
 

@@ -52,6 +52,7 @@ SAMPLE = ["sample", "--g", "0.5", "--nmax", "3", "--chains", "4", "--trajectorie
           "--seed", "3", "--no-progress"]
 
 
+@pytest.mark.slow
 def test_sample_sigkill_at_random_moments_then_rerun(tmp_path):
     """Killed 3 times (once during start-up, then a seeded random delay after a seeded random number
     of trajectories per chain was checkpointed), every checkpoint left passes its check; the rerun's
@@ -94,6 +95,7 @@ def _assert_same_runs(a: dict, b: dict):
         _assert_same(a[k], b[k])
 
 
+@pytest.mark.slow
 def test_report_runs_sigkill_at_random_moments_then_resume(tmp_path):
     """The fast variant: the report killed twice while its runs are in flight (a seeded random
     delay after the first checkpoint appeared), then its runs resumed to the end: every cached run

@@ -70,6 +70,7 @@ def test_bridge_lines_of_a_registered_theory(toy):
     np.testing.assert_allclose(lines["TOY"].class_gamma, C * lines["SCE"].class_gamma, rtol=1e-14)
 
 
+@pytest.mark.slow
 def test_cached_theories_solve_an_outside_theory_every_time(toy, tmp_path):
     n = np.linspace(1.0, 3.0, 7)
     th, missing, cont = bridge.cached_theories(0.5, 3, str(tmp_path), n)

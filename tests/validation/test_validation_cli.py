@@ -278,6 +278,7 @@ def test_cli_operator_sets_the_exactly_integrated_rates(capsys):
     assert np.abs(got["sce"] / got["bare"] - 1).max() > 1e-6
 
 
+@pytest.mark.slow
 def test_cli_operator_sce_cuts_the_dt_bias(capsys):
     """As documented ("Time-step bias"): with the bare operator the whole nonlinear force is explicit
     and Γ_stat of the top shell carries a large O(dt) bias; the sce operator cuts it. Here

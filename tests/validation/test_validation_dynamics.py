@@ -31,6 +31,7 @@ def _z(res, stats):
         res.n2class.gamma_static_err, stats["class_gamma_static_err"])
 
 
+@pytest.mark.slow
 def test_equilibrium_start_has_no_transient(hmc, tmp_path):
     """Over a window far shorter than the slowest relaxation time 1/Γ_1, a run started from the
     sampler's states has the sampler's statics in every |n|^2 class; the same run from states
@@ -113,6 +114,7 @@ def test_checkpoint_remembers_the_initial_states(tmp_path):
     assert np.array_equal(ref.n2class.C, res.n2class.C) and np.array_equal(ref.mode.variance, res.mode.variance)
 
 
+@pytest.mark.slow
 def test_cli_initial(tmp_path):
     path = tmp_path / "s.npz"
     np.savez(path, **_linear_states(R=2))
@@ -131,6 +133,7 @@ def test_cli_initial(tmp_path):
 TARGET = dict(g=G, nmax=NMAX, time=1.0, realizations=32, seed=1)
 
 
+@pytest.mark.slow
 def test_target_error_is_reached_at_the_estimated_cost():
     """Batches of new realizations until the relative s.e. of Γ_dyn and Γ_stat of |n|^2 = 1 is
     <= 0.08; the pilot's estimate of the realizations and of the wall time is within a factor 2
@@ -148,6 +151,7 @@ def test_target_error_is_reached_at_the_estimated_cost():
     assert 0.5 < res.wall_seconds / (pilot_seconds + est["wall_seconds"]) < 2
 
 
+@pytest.mark.slow
 def test_target_error_with_the_control_variate_stops_on_its_errors():
     """With control_class = target_class the target is judged on the control variate's Γ_dyn and
     Γ_stat (their relative s.e. <= E when it stops), which needs fewer realizations than the plain
@@ -163,6 +167,7 @@ def test_target_error_with_the_control_variate_stops_on_its_errors():
     assert one.control.gamma_dynamic == c.gamma_dynamic and np.array_equal(one.control.C, c.C)
 
 
+@pytest.mark.slow
 def test_target_error_resumes(tmp_path):
     """Interrupted and resumed, a target_error run ends with the numbers of an uninterrupted one,
     which are those of one run of all its realizations (bit for bit; the per-mode C to rounding,
@@ -205,6 +210,7 @@ def test_cli_target_error(tmp_path):
     assert q.returncode == 2 and q.stderr.count("\n") == 1 and "target_class" in q.stderr, q.stderr
 
 
+@pytest.mark.slow
 def test_target_error_from_equilibrium_states(hmc, monkeypatch, tmp_path):
     """--initial with --target-error: the pilot starts from the given states, each later batch from
     new equilibrium states of validation.sample seeded from (the states' seed, batch); the result

@@ -76,6 +76,7 @@ def kill_at_checkpoints(cmd, ck, targets, rng, delay=0.05):
         _steps_done(ck)
 
 
+@pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume(tmp_path, reference):
     """Killed with SIGKILL 4 times at seeded random moments (once during start-up, then a random
     delay after random steps were checkpointed: during steps or writes), every checkpoint left
@@ -207,6 +208,7 @@ def test_cli_run_larger_than_memory_exits_2(argv, capsys):
     assert time.perf_counter() - t < 5  # refused before anything is computed
 
 
+@pytest.mark.slow
 def test_memory_estimate_bounds_the_measured_peak():
     """tracemalloc's peak of a small run (driver and steps in one process) <= the estimate."""
     import tracemalloc

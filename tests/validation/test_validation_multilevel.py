@@ -45,7 +45,7 @@ def test_level_noise_on_array_api_strict_equals_numpy():
 ETD = dict(realizations=4, seed=3, time=1.0)
 
 
-@pytest.mark.parametrize("backend", ["numpy", "array_api_strict"])
+@pytest.mark.parametrize("backend", ["numpy", pytest.param("array_api_strict", marks=pytest.mark.slow)])
 def test_fine_level_is_a_plain_run_bit_for_bit(backend):
     g, n = 0.3, 2 if backend == "numpy" else 1
     m = simulate_levels(g, n, levels=3, backend=backend, **ETD)
@@ -58,6 +58,7 @@ def test_fine_level_is_a_plain_run_bit_for_bit(backend):
     np.testing.assert_array_equal(m.results[0].lags, f.lags)  # every level samples at the same times
 
 
+@pytest.mark.slow
 def test_levels_agree_with_independent_runs_at_their_step():
     g, n, kw = 0.5, 3, dict(realizations=16, time=4.0)
     m = simulate_levels(g, n, levels=2, seed=1, **kw)
@@ -121,6 +122,7 @@ def test_estimate_levels_on_independent_levels_has_ratio_one():
     np.testing.assert_allclose(e.variance_ratio, 0.0, atol=1e-20)
 
 
+@pytest.mark.slow
 def test_levels_are_bit_identical_across_workers_and_resume(tmp_path):
     kw = dict(levels=2, realizations=4, seed=7, time=1.0, batch=2, segment=64)
     a = simulate_levels(0.3, 2, workers=1, **kw)
@@ -150,6 +152,7 @@ def test_cli_bad_levels_exit_2_with_one_line(bad, capsys):
     assert len(err) == 1 and "--levels" in err[0] or "levels must be" in err[0], err
 
 
+@pytest.mark.slow
 def test_cli_levels_json_has_the_extrapolation_and_order(capsys):
     import json
     rc = main(["simulate", "--g", "0.3", "--nmax", "2", "--levels", "3", "--realizations", "4", "--time", "1",

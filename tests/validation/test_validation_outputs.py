@@ -195,6 +195,7 @@ SIM_SEGMENTED = ("import functools, sys; import validation.cli as C; "
                  "C.simulate = functools.partial(C.simulate, segment=64); sys.exit(C.main(sys.argv[1:]))")
 
 
+@pytest.mark.slow
 def test_ctrl_c_in_simulate_then_resume_gives_the_same_numbers(tmp_path):
     out = tmp_path / "r.npz"
     argv = ["simulate", "--g", "0.3", "--nmax", "4", "--steps", str(64 * 400), "--realizations", "2", "--seed", "5",

@@ -170,6 +170,38 @@ def test_cli_bad_input_exit_2():
         assert p.stderr.count("\n") == 1 and p.stderr.startswith("python -m validation verdict: error:"), p.stderr
 
 
+def test_out_path_checked_before_any_work_then_written(tmp_path, capsys, monkeypatch):
+    """--out: a path that cannot be written is refused before the verdict runs (exit 2, one line);
+    a good one is written atomically and named on stderr."""
+    import validation.verdict as V
+
+    ran = []
+    monkeypatch.setattr(V, "run_verdict", lambda *a, **k: ran.append(1) or (_ for _ in ()).throw(AssertionError))
+    for bad in (tmp_path / "missing" / "v.json", tmp_path, tmp_path / "v.csv"):
+        with pytest.raises(SystemExit) as e:
+            main(["--quick", "--g", "0.5", "--out", str(bad)])
+        assert e.value.code == 2 and not ran
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--out" in err, err
+    monkeypatch.undo()
+    out = tmp_path / "v"
+    assert main(["--quick", "--g", "0.5", "--workers", "1", "--out", str(out), "--no-progress"]) == 0
+    cap = capsys.readouterr()
+    d = json.loads((tmp_path / "v.json").read_text())
+    assert d["settings"]["nmax"] == 3 and d["results"][0]["g"] == 0.5
+    assert markdown(verdict_from_dict(d)) == cap.out.rstrip("\n")  # the file holds the run that was printed
+    assert cap.err.strip().splitlines()[-1] == f"python -m validation.verdict: wrote {out}.json"
+    assert (tmp_path / "v.json").stat().st_mode & 0o777 == 0o666 & ~_umask()
+
+
+def _umask():
+    import os
+
+    m = os.umask(0)
+    os.umask(m)
+    return m
+
+
 def test_cli_quick_json(capsys):
     assert main(["--quick", "--g", "0.5", "--workers", "1", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)

@@ -120,6 +120,12 @@ def add_arguments(p):
     p.add_argument("--dynamics", action="store_true", help="the dynamics map instead (validation.report.dynamics)")
     p.add_argument("--levels", type=int, default=None, help="--dynamics: coupled dt levels per cell (>= 2)")
     p.add_argument("--windows", type=positive_number_list, default=None, help="--dynamics: fit windows, units 1/Γ_stat")
+    p.add_argument("--largest-scale", default=None, metavar="MAP_CSV",
+                   help="--dynamics: the cells g = 0.01, 0.02, 0.05 × n_max = 4, 8 with the realizations that bring "
+                        "the |n|^2 = 1 ratio to a total error of 0.03, sized from the errors of the map MAP_CSV "
+                        "(a dynamics_map.csv)")
+    p.add_argument("--cached-only", action="store_true",
+                   help="--dynamics: write the page from the cached cells only (the others are listed as missing)")
     return p
 
 

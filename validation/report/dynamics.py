@@ -448,7 +448,16 @@ def run(args, argv=()) -> int:
     if args.workers < 1:
         return _fail(f"--workers must be >= 1, got {args.workers}")
     gs = tuple(args.g) if args.g else (DP.QUICK_G if args.quick or args.tiny else DP.FULL_G)
-    cells = DP.plan(gs, None if args.nmax is None else [args.nmax], quick=args.quick, tiny=args.tiny, seed=args.seed)
+    if getattr(args, "largest_scale", None):
+        if args.g or args.nmax is not None or args.quick or args.tiny:
+            return _fail("--largest-scale sets its own cells: drop --g, --nmax, --quick")
+        try:
+            cells = DP.largest_plan(args.largest_scale, seed=args.seed)
+        except ValueError as e:
+            return _fail(e)
+    else:
+        cells = DP.plan(gs, None if args.nmax is None else [args.nmax], quick=args.quick, tiny=args.tiny,
+                        seed=args.seed)
     if levels is not None:
         cells = [DP.Cell(**dict(c.__dict__, levels=int(levels))) for c in cells]
     if args.dry_run:
@@ -462,7 +471,8 @@ def run(args, argv=()) -> int:
               f"({tot / 60 / max(args.workers, 1):.1f} min on {args.workers} workers)")
         return 0
     try:
-        build(args.out, cells, argv=argv, progress=not args.no_progress, windows=windows or WINDOWS)
+        build(args.out, cells, argv=argv, progress=not args.no_progress, windows=windows or WINDOWS,
+              run_missing=not getattr(args, "cached_only", False))
     except (ValueError, RuntimeError, ArithmeticError) as e:
         return _fail(e)
     return 0

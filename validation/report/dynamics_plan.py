@@ -24,8 +24,8 @@ from ..multilevel import simulate_levels
 from . import cache as RR
 from .plan import MS_PER_UNIT, gamma_1
 
-__all__ = ["FULL_G", "QUICK_G", "NMAX", "NMAX_LARGE", "NMAX_LARGE_G", "step_constant", "Cell", "plan", "cell_key",
-           "cell_cost", "run_cell", "load_cell", "cached"]
+__all__ = ["FULL_G", "QUICK_G", "NMAX", "NMAX_LARGE", "NMAX_LARGE_G", "LARGEST_G", "LARGEST_TARGET", "step_constant",
+           "Cell", "plan", "largest_plan", "cell_key", "cell_cost", "run_cell", "load_cell", "cached"]
 
 FULL_G = (0.001, 0.003, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
 QUICK_G = (0.05, 1.0)
@@ -34,6 +34,11 @@ NMAX = (4, 8)
 #: exponent z in the nonlinear range, g = 0.01 beside it, and the linear end
 NMAX_LARGE = 16
 NMAX_LARGE_G = (0.001, 0.01, 1.0, 2.0, 5.0)
+#: the strong-coupling cells whose |n|² = 1 ratio Γ_dyn/Γ_stat must reach LARGEST_TARGET (total error)
+LARGEST_G = (0.01, 0.02, 0.05)
+LARGEST_TARGET = 0.03
+#: the error from R0 = 10 realizations is itself uncertain by ~1/√(2·9) ≈ 24 %: realizations sized with this margin
+LARGEST_SAFETY = 1.25
 #: bump when the meaning of a cached cell changes
 VERSION = 1
 
@@ -98,6 +103,34 @@ def plan(gs=FULL_G, nmaxs=None, *, quick=False, tiny=False, seed=2024, large=Tru
                 continue
             cells.append(_cell(g, int(n), seed + 1000 * i + int(n), quick, tiny))
     return cells
+
+
+def largest_plan(map_csv, target=LARGEST_TARGET, *, seed=2024, gs=LARGEST_G, nmaxs=NMAX,
+                 safety=LARGEST_SAFETY) -> list:
+    """The largest-scale cells: (g, n_max) in gs × nmaxs with the map's run parameters, R realizations
+    sized from the |n|² = 1 total error e0 that the map `map_csv` (a dynamics_map.csv) measured with
+    R0 realizations: R = ceil(safety · R0 (e0/target)²) (the error falls as 1/√R). Seeded apart from
+    the map's cells (seed + 1000 i + n_max + 500), cheapest first. ValueError when the map lacks a cell."""
+    import csv
+
+    if not (0 < target < 1):
+        raise ValueError(f"target must be a fraction in (0, 1), got {target}")
+    try:
+        with open(map_csv, newline="") as fh:
+            rows = [r for r in csv.DictReader(fh) if int(r["n2"]) == 1]
+    except (OSError, KeyError, ValueError) as e:
+        raise ValueError(f"cannot read the |n|^2 = 1 rows of {map_csv}: {e}") from None
+    cells = []
+    for i, g in enumerate(float(x) for x in gs):
+        for n in nmaxs:
+            r = next((r for r in rows if float(r["g"]) == g and int(r["nmax"]) == int(n)), None)
+            if r is None:
+                raise ValueError(f"{map_csv} has no |n|^2 = 1 row at g = {g:g}, n_max = {n}")
+            e0, r0 = float(r["ratio_err"]), int(r["realizations"])
+            R = max(r0, math.ceil(safety * r0 * (e0 / target) ** 2))
+            base = _cell(g, int(n), seed + 1000 * i + int(n) + 500, False, False)
+            cells.append(Cell(**dict(asdict(base), realizations=R)))
+    return sorted(cells, key=cell_cost)
 
 
 def cell_key(cell: Cell) -> str:

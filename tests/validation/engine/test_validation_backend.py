@@ -164,6 +164,7 @@ def test_simulate_on_array_api_strict_equals_numpy(monkeypatch, dealias, integra
     assert not np.array_equal(ref.mode.variance, simulate(0.5, 3, **dict(kw, seed=6)).mode.variance)
 
 
+@pytest.mark.slow
 def test_strict_run_resumes_bit_identically_and_draws_philox(tmp_path):
     """Off numpy the noise is Philox: checkpoints (its state as JSON) resume to the same numbers,
     and the numbers are not numpy's (another stream)."""

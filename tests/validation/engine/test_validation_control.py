@@ -101,6 +101,7 @@ def test_control_variate_on_the_nonlinear_model_agrees_and_gains():
     assert c.variance_ratio < 0.25
 
 
+@pytest.mark.slow
 def test_resume_and_workers_give_identical_numbers(tmp_path):
     kw = dict(time=1.0, realizations=4, seed=2, control_class=1, batch=2)
     ref = simulate(0.5, 4, **kw)
@@ -164,6 +165,7 @@ def test_every_class_companion_is_the_field_for_the_linear_model():
         assert np.all(np.isnan(Ph[:, L + 1:])) and np.all(np.isfinite(Ph[:, :L + 1]))
 
 
+@pytest.mark.slow
 def test_every_class_control_variate_is_unbiased_for_the_linear_model():
     """Companions at 1.25 x each class's rate (y != ξ): every class's ρ(t) agrees with the exact
     e^{-g K^2 t} within its jackknife errors (|z| < 4.5 at every lag of every class), and Γ_stat with
@@ -204,6 +206,7 @@ def test_one_solve_gives_every_class_its_own_default_rate():
         assert list(many) == [control_rate_default(0.5, 4, int(K), linear) for K in lat.classes]
 
 
+@pytest.mark.slow
 def test_a_class_of_all_is_the_one_class_run():
     """The companion, series and estimates of class K within "all" are those of a run of K alone."""
     kw = dict(time=1.0, realizations=3, seed=2, batch=2)

@@ -67,6 +67,7 @@ def test_fit_and_initial_rate_on_exact_exponentials():
     assert np.isnan(fit_gamma(t, C[:, 2:], np.array([2000.0]), (0.0, 2.0)))[0]
 
 
+@pytest.mark.slow
 def test_initial_decay_rate_equals_static_gamma():
     """-dC/dt(0+) = 1/(2<|xi_n|^2>) exactly in equilibrium (derivation in validation.engine.measure);
     the nonlinear simulation shows it within 4 s.e. plus the stated O(dt) allowance

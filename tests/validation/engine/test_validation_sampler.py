@@ -63,6 +63,7 @@ def _direct_energy(g, xi):
     return e
 
 
+@pytest.mark.slow
 def test_tiny_lattice_against_importance_sampling(rng):
     """n_max = 1, g = 0.05 (8 real coordinates): ⟨|ξ_n|²⟩ per class from the chains against an
     independent i.i.d. importance-sampling estimate of ∫ |ξ_n|² exp(-2E) with E summed directly
@@ -232,6 +233,7 @@ def test_target_error_stops_at_the_target(capsys):
     assert np.array_equal(fixed.shell.gamma_static, res.shell.gamma_static)
 
 
+@pytest.mark.slow
 def test_the_two_masses_sample_the_same_density():
     a = sample(0.2, 3, chains=8, trajectories=150, burn_in=40, seed=6, mass="scsa")
     b = sample(0.2, 3, chains=8, trajectories=150, burn_in=40, seed=6, mass="sce")

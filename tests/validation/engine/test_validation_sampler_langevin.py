@@ -40,6 +40,7 @@ def _compare(g, nmax, *, time, realizations, trajectories, seed, chains=4):
             _z(plain.gamma_static, plain.gamma_static_err, h, he))
 
 
+@pytest.mark.slow
 def test_sampler_against_richardson_langevin_small():
     """A fast variant: n_max = 4, g = 0.5 (agreement only: the bias at h is below these errors)."""
     z, _ = _compare(0.5, 4, time=2.0, realizations=4, trajectories=300, seed=11)

@@ -87,6 +87,7 @@ def test_averaging_memory_is_proportional_to_modes():
         assert a.nbytes + b.nbytes <= 40 * nm  # 8-byte values, 4-byte indices, row pointers
 
 
+@pytest.mark.slow
 def test_sample_memory_estimate_bounds_a_medium_peak():
     """tracemalloc's peak of a sampler run at n_max = 48 (the mass solve, chains and reduce in one
     process) <= the estimate, which is within 20x of it."""

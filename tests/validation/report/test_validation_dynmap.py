@@ -136,3 +136,53 @@ def test_dry_run_prints_the_plan_and_its_cost(capsys, tmp_path):
                                  + (c.trajectories + 100) * 8 * 0.15e-3) for c in cells)
     assert out[-1].startswith(f"projected: {want:.0f} core-s")
     assert not (tmp_path / "dynamics.md").exists()
+
+
+# ----------------------------------------------------------------------------- the largest-scale cells
+def _map_csv(path, errs, r0=10, drop=None):
+    """A dynamics_map.csv with the |n|² = 1 errors `errs` {(g, n_max): e} (and a |n|² = 2 row each)."""
+    lines = ["g,nmax,n2,ratio_err,realizations"]
+    for (g, n), e in errs.items():
+        if (g, n) != drop:
+            lines += [f"{g},{n},1,{e},{r0}", f"{g},{n},2,9.9,{r0}"]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_largest_plan_sizes_the_realizations_from_the_map_errors(tmp_path):
+    """R = ceil(1.25 R0 (e0/0.03)²) per cell from that cell's |n|² = 1 error (never below R0), the map's
+    other parameters, seeds apart from the map's, cheapest first."""
+    errs = {(g, n): 0.05 + 0.01 * i + 0.02 * j for i, g in enumerate(DP.LARGEST_G) for j, n in enumerate(DP.NMAX)}
+    errs[(0.05, 8)] = 0.001  # already below the target: R0 realizations
+    cells = DP.largest_plan(_map_csv(tmp_path / "m.csv", errs))
+    assert len(cells) == 6 and [DP.cell_cost(c) for c in cells] == sorted(DP.cell_cost(c) for c in cells)
+    base = {(c.g, c.nmax): c for c in DP.plan(DP.LARGEST_G, list(DP.NMAX))}
+    for c in cells:
+        e0 = errs[(c.g, c.nmax)]
+        assert c.realizations == max(10, math.ceil(1.25 * 10 * e0 ** 2 / 0.03 ** 2))
+        b = base[(c.g, c.nmax)]
+        assert (c.dt, c.time, c.levels, c.max_lag, c.trajectories) == (b.dt, b.time, b.levels, b.max_lag, b.trajectories)
+        assert c.seed == b.seed + 500
+    assert next(c for c in cells if (c.g, c.nmax) == (0.05, 8)).realizations == 10
+
+
+def test_largest_scale_command_line(tmp_path, capsys, monkeypatch):
+    errs = {(g, n): 0.1 for g in DP.LARGEST_G for n in DP.NMAX}
+    m = _map_csv(tmp_path / "m.csv", errs)
+    assert main(["--dynamics", "--out", str(tmp_path / "o"), "--dry-run", "--largest-scale", str(m)]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) == 7 and all(f"R={math.ceil(1.25 * 10 * 0.1 ** 2 / 0.03 ** 2)} " in line for line in out[:-1])
+    # a map without one of the cells, a missing file, and options the plan overrides: one line, exit 2
+    for argv, words in ((["--largest-scale", str(_map_csv(tmp_path / "d.csv", errs, drop=(0.02, 8)))],
+                         "has no |n|^2 = 1 row at g = 0.02, n_max = 8"),
+                        (["--largest-scale", str(tmp_path / "none.csv")], "cannot read"),
+                        (["--largest-scale", str(m), "--g", "0.1"], "--largest-scale sets its own cells")):
+        assert main(["--dynamics", "--out", str(tmp_path / "o"), "--dry-run"] + argv) == 2
+        err = capsys.readouterr().err
+        assert words in err and err.count("\n") == 1, err
+    # --cached-only runs nothing and lists every cell as missing
+    monkeypatch.setattr(DP, "run_cell", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran a cell")))
+    assert main(["--dynamics", "--out", str(tmp_path / "o"), "--largest-scale", str(m), "--cached-only",
+                 "--no-progress"]) == 0
+    md = (tmp_path / "o" / "dynamics.md").read_text()
+    assert md.count("| missing (projected") == 6 and "## Missing cells" in md

@@ -77,6 +77,7 @@ def test_calibration_on_the_theories_lattice_solutions(committed, theory, tmp_pa
     assert THEORY_ETA["SCSA"] == pytest.approx(0.821, abs=5e-4) == ETA_SCSA
 
 
+@pytest.mark.slow
 def test_blind_coverage_of_the_stated_error(committed, tmp_path_factory):
     by_g = _theory_sizes(committed, (16, 32, 64), tmp_path_factory)
     for theory in ("SCSA", "SCE"):

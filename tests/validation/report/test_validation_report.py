@@ -237,10 +237,13 @@ def _csv(path):
         return list(csv.DictReader(fh))
 
 
+TINY_G = (0.5, 5.0)  # g = 5 runs the equilibrium path (§ 4b, the control variate), g = 0.5 the plain one
+
+
 @pytest.fixture(scope="module")
 def tiny_report(tmp_path_factory):
     out = str(tmp_path_factory.mktemp("report"))
-    REP.build_report(out, (0.5, 5.0), 4, tiny=True, workers=2, progress=False, argv=["--tiny"])
+    REP.build_report(out, TINY_G, 4, tiny=True, workers=2, progress=False, argv=["--tiny"])
     return out
 
 
@@ -266,8 +269,8 @@ def test_tiny_report_statics_numbers(tiny_report):
 
     md = open(os.path.join(tiny_report, "report.md")).read()
     rows = _csv(os.path.join(tiny_report, "table_statics.csv"))
-    assert len(rows) == 2 * 4
-    for g in (0.5, 5.0):
+    assert len(rows) == len(TINY_G) * 4
+    for g in TINY_G:
         sol = solve_lattice(g, 4)  # independent: the solver's own shell averages
         rs = [r for r in rows if float(r["g"]) == g]
         gs = np.array([float(r["gamma_stat"]) for r in rs])
@@ -329,7 +332,7 @@ def test_tiny_report_runs_table(tiny_report):
     import sce
 
     rows = _csv(os.path.join(tiny_report, "runs.csv"))
-    assert [r["kind"] for r in rows] == ["langevin", "hmc", "langevin", "hmc"]
+    assert [r["kind"] for r in rows] == ["langevin", "hmc"] * len(TINY_G)
     for r in rows:
         assert r["version"] == sce.__version__ and float(r["wall_seconds"]) > 0
         assert int(r["realizations"]) == 4 and r["dealias"] == "exact"
@@ -363,7 +366,7 @@ def test_cached_rerun_runs_nothing_and_is_identical(tiny_report, monkeypatch):
 
     monkeypatch.setattr(RR, "_drive_langevin", boom)
     monkeypatch.setattr(RR, "_drive_hmc", boom)
-    REP.build_report(tiny_report, (0.5, 5.0), 4, tiny=True, workers=1, progress=False, argv=["--tiny"])
+    REP.build_report(tiny_report, TINY_G, 4, tiny=True, workers=1, progress=False, argv=["--tiny"])
     for nm, txt in before.items():
         new = open(os.path.join(tiny_report, nm)).read()
         if nm == "report.md":  # only the generation line (date, wall time) may differ
@@ -371,6 +374,7 @@ def test_cached_rerun_runs_nothing_and_is_identical(tiny_report, monkeypatch):
         assert new == txt, nm
 
 
+@pytest.mark.slow
 def test_dask_localcluster_same_numbers(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     runs = [RR.langevin_run(0.5, 3, time=0.3, burn_in=0.1, realizations=3, seed=4, max_lag=0.1),
@@ -436,6 +440,7 @@ def test_scheduler_without_dask_is_one_line_error(tmp_path, monkeypatch, capsys)
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "dask" in err
 
 
+@pytest.mark.slow
 def test_damaged_cache_entry_is_reported_and_recomputed(tiny_report, tmp_path, capsys):
     """A truncated cached run and a corrupted theory entry: each reported in one line, recomputed (never
     used), and the tables come out as before."""
@@ -451,7 +456,7 @@ def test_damaged_cache_entry_is_reported_and_recomputed(tiny_report, tmp_path, c
         fh.seek(-20, os.SEEK_END)
         fh.write(b"\0" * 20)
     capsys.readouterr()
-    REP.build_report(out, (0.5, 5.0), 4, tiny=True, workers=1, progress=False, argv=["--tiny"])
+    REP.build_report(out, TINY_G, 4, tiny=True, workers=1, progress=False, argv=["--tiny"])
     err = [ln for ln in capsys.readouterr().err.splitlines() if "damaged" in ln]
     assert len(err) == 2 and runs[0][:-4] in err[0] + err[1], err
     for nm in ("table_statics.csv", "table_dynamics.csv"):

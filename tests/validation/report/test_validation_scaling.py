@@ -143,6 +143,7 @@ def test_tau_table_and_shell1_errors(study):
         assert v == pytest.approx(p.theory["SCE"][0] / G - 1.0, rel=1e-14)
 
 
+@pytest.mark.slow
 def test_rerun_is_cached_and_a_missing_run_is_marked(study, tmp_path):
     out, runs, points = study
     stamp = {f: os.path.getmtime(os.path.join(out, "cache", f)) for f in os.listdir(os.path.join(out, "cache"))}
