@@ -38,6 +38,7 @@ import time
 import numpy as np
 
 from ..engine.measure import fit_gamma, jackknife
+from ..engine.runner import make_executor
 from . import dynamics_plan as DP
 
 __all__ = ["WINDOWS", "DEPARTURE_K", "class_estimates", "pipeline_quantities", "departures", "cumulant_ratio",
@@ -317,7 +318,8 @@ def draw(outdir, rows):
         ax.set_xscale("log")
         ax.set_xlabel("|n|")
         ax.set_ylabel(lab)
-    axes[0].legend(fontsize=5, ncol=2)
+    if axes[0].get_legend_handles_labels()[0]:  # none when no class is resolved (a tiny run)
+        axes[0].legend(fontsize=5, ncol=2)
     fig.tight_layout()
     fig.savefig(os.path.join(outdir, "dynamics_ratio.png"), dpi=110)
     plt.close(fig)
@@ -471,8 +473,14 @@ def run(args, argv=()) -> int:
               f"({tot / 60 / max(args.workers, 1):.1f} min on {args.workers} workers)")
         return 0
     try:
-        build(args.out, cells, argv=argv, progress=not args.no_progress, windows=windows or WINDOWS,
-              run_missing=not getattr(args, "cached_only", False))
+        # the cells' realizations run on --workers processes (or --scheduler): bit-identical either way
+        executor, closer = make_executor(args.workers, getattr(args, "scheduler", None),
+                                         tasks=max(c.realizations for c in cells))
+        try:
+            build(args.out, cells, argv=argv, progress=not args.no_progress, windows=windows or WINDOWS,
+                  run_missing=not getattr(args, "cached_only", False), executor=executor)
+        finally:
+            closer()
     except (ValueError, RuntimeError, ArithmeticError) as e:
         return _fail(e)
     return 0

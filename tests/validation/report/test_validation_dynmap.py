@@ -186,3 +186,20 @@ def test_largest_scale_command_line(tmp_path, capsys, monkeypatch):
                  "--no-progress"]) == 0
     md = (tmp_path / "o" / "dynamics.md").read_text()
     assert md.count("| missing (projected") == 6 and "## Missing cells" in md
+
+
+def test_workers_run_the_cells_and_give_the_same_map(tmp_path, monkeypatch):
+    """--workers N runs the cells' realizations on a process pool (it reaches run_cell), and the map
+    is byte-identical to the in-process one."""
+    seen = []
+    real = DP.run_cell
+    monkeypatch.setattr(DP, "run_cell", lambda c, cache, executor=None, progress=False: (
+        seen.append(type(executor).__name__), real(c, cache, executor=executor, progress=progress))[1])
+    maps = []
+    for w in (1, 2):
+        out = tmp_path / f"w{w}"
+        assert main(["--dynamics", "--tiny", "--g", "1", "--nmax", "4", "--workers", str(w), "--out", str(out),
+                     "--no-progress"]) == 0
+        maps.append((out / "dynamics_map.csv").read_bytes())
+    assert seen == ["InlineExecutor", "ProcessPoolExecutor"], seen
+    assert maps[0] == maps[1] and len(maps[0].splitlines()) > 2
