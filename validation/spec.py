@@ -268,6 +268,8 @@ def _control_classes(nmax, K):
     if ks == [0]:
         return 0
     try:
+        if max(ks) > 2 * nmax * nmax:  # beyond every class (and beyond int64: numpy would overflow)
+            raise ValueError
         classes_entries(lat, ks)
     except ValueError:
         bad(f"control_class must be a |n|^2 class of the lattice (n_x^2 + n_y^2 with |n_x|, |n_y| <= {nmax}), "

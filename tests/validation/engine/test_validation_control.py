@@ -123,6 +123,9 @@ def test_without_control_the_spec_hash_is_unchanged():
 
 @pytest.mark.parametrize("kw, msg", [
     (dict(control_class=3), "control_class must be a"),
+    (dict(control_class=33), "control_class must be a"),       # beyond 2 n_max² = 32
+    (dict(control_class=10**40), "control_class must be a"),   # beyond int64 (found by the long fuzz profile)
+    (dict(control_class=[1, 10**40]), "control_class must be a"),
     (dict(control_class=-1), "control_class"),
     (dict(control_class=1.5), "control_class"),
     (dict(control_rate=1.0), "control_rate needs control_class"),
