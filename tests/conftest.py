@@ -8,6 +8,15 @@ def rng():
     return np.random.default_rng(20261213)
 
 
+def process_umask() -> int:
+    """This process's umask (read by setting it and restoring it)."""
+    import os
+
+    m = os.umask(0o022)
+    os.umask(m)
+    return m
+
+
 def call_or_refused(fn, *args, **kw):
     """fn(*args, **kw) with warnings raised as errors; None if it refused its input with a one-line
     ValueError (the API's rule for bad input), any other exception propagates."""

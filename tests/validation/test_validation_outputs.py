@@ -21,6 +21,8 @@ from validation import sample, simulate
 from validation.engine import runner
 from validation.io import flat_record
 
+from conftest import process_umask
+
 ROOT = str(Path(__file__).resolve().parents[2])
 SIM = ["simulate", "--g", "0.4", "--nmax", "3", "--steps", "256", "--realizations", "2", "--seed", "4",
        "--no-progress"]
@@ -30,12 +32,6 @@ SAMPLE = ["sample", "--g", "0.5", "--nmax", "3", "--chains", "2", "--trajectorie
 
 def _env():
     return dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-
-
-def _umask():
-    m = os.umask(0o022)
-    os.umask(m)
-    return m
 
 
 @pytest.fixture
@@ -83,13 +79,13 @@ def test_files_written_are_reported_with_ordinary_modes(tmp_path, capsys):
     err = capsys.readouterr().err
     for p in (out, tmp_path / "s.npz", tmp_path / "states.npz"):
         assert f"wrote {p}\n" in err and p.exists()
-    assert os.stat(out).st_mode & 0o777 == 0o666 & ~_umask()  # as open() gives, not mkstemp's 0600
+    assert os.stat(out).st_mode & 0o777 == 0o666 & ~process_umask()  # as open() gives, not mkstemp's 0600
 
 
 def test_write_atomic_modes(tmp_path):
     p = str(tmp_path / "f")
     runner.write_atomic(p, b"a")
-    assert os.stat(p).st_mode & 0o777 == 0o666 & ~_umask()
+    assert os.stat(p).st_mode & 0o777 == 0o666 & ~process_umask()
     os.chmod(p, 0o640)
     runner.write_atomic(p, b"b")  # an existing file keeps its mode, as with open(p, "w")
     assert os.stat(p).st_mode & 0o777 == 0o640 and open(p, "rb").read() == b"b"

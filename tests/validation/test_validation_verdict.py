@@ -14,6 +14,7 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import process_umask
 from validation import simulate
 from validation.bridge import lattice_theories as theory, theory_dynamic
 from validation.richardson import richardson
@@ -191,15 +192,7 @@ def test_out_path_checked_before_any_work_then_written(tmp_path, capsys, monkeyp
     assert d["settings"]["nmax"] == 3 and d["results"][0]["g"] == 0.5
     assert markdown(verdict_from_dict(d)) == cap.out.rstrip("\n")  # the file holds the run that was printed
     assert cap.err.strip().splitlines()[-1] == f"python -m validation.verdict: wrote {out}.json"
-    assert (tmp_path / "v.json").stat().st_mode & 0o777 == 0o666 & ~_umask()
-
-
-def _umask():
-    import os
-
-    m = os.umask(0)
-    os.umask(m)
-    return m
+    assert (tmp_path / "v.json").stat().st_mode & 0o777 == 0o666 & ~process_umask()
 
 
 def test_cli_quick_json(capsys):

@@ -449,7 +449,6 @@ def run(args, argv=()) -> int:
         return _fail(f"--nmax must be an integer >= 2, got {args.nmax}")
     if args.workers < 1:
         return _fail(f"--workers must be >= 1, got {args.workers}")
-    gs = tuple(args.g) if args.g else (DP.QUICK_G if args.quick or args.tiny else DP.FULL_G)
     if getattr(args, "largest_scale", None):
         if args.g or args.nmax is not None or args.quick or args.tiny:
             return _fail("--largest-scale sets its own cells: drop --g, --nmax, --quick")
@@ -458,6 +457,7 @@ def run(args, argv=()) -> int:
         except ValueError as e:
             return _fail(e)
     else:
+        gs = tuple(args.g) if args.g else (DP.QUICK_G if args.quick or args.tiny else DP.FULL_G)
         cells = DP.plan(gs, None if args.nmax is None else [args.nmax], quick=args.quick, tiny=args.tiny,
                         seed=args.seed)
     if levels is not None:
@@ -473,12 +473,14 @@ def run(args, argv=()) -> int:
               f"({tot / 60 / max(args.workers, 1):.1f} min on {args.workers} workers)")
         return 0
     try:
-        # the cells' realizations run on --workers processes (or --scheduler): bit-identical either way
+        # the cells' realizations run on --workers processes (or --scheduler): bit-identical either way;
+        # --cached-only runs nothing, so no pool is started
+        cached_only = getattr(args, "cached_only", False)
         executor, closer = make_executor(args.workers, getattr(args, "scheduler", None),
-                                         tasks=max(c.realizations for c in cells))
+                                         tasks=0 if cached_only else max(c.realizations for c in cells))
         try:
             build(args.out, cells, argv=argv, progress=not args.no_progress, windows=windows or WINDOWS,
-                  run_missing=not getattr(args, "cached_only", False), executor=executor)
+                  run_missing=not cached_only, executor=executor)
         finally:
             closer()
     except (ValueError, RuntimeError, ArithmeticError) as e:
