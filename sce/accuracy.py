@@ -29,6 +29,11 @@ derived from it):
   measured": the data compare the box lattice's shell values (a g or n_max outside the measured
   range is named first).
 
+The dynamics (`measured_dynamics`): the dynamics map's Γ_dyn/Γ_stat per |n|² class (the dt → 0 decay
+rate of the exact Langevin dynamics' C(t) over the window [0, 2]/Γ_stat, over the exact Γ_stat) at
+the (g, n_max) cells the map ran; between cells not measured. Where two maps hold a class (the map and
+its largest-scale refinement), the data file keeps the one with the smaller total error.
+
 >>> from sce.accuracy import measured_accuracy
 >>> acc = measured_accuracy(0.1, 20)
 >>> acc["theories"]["SCE"]["shells"][0]["text"]          # doctest: +SKIP
@@ -44,8 +49,8 @@ from importlib import resources
 
 from . import theories as _theories
 
-__all__ = ["DATA_FILE", "THEORIES", "AccuracyData", "load_data", "measured_accuracy", "overestimate",
-           "percent_pm", "accuracy_lines"]
+__all__ = ["DATA_FILE", "THEORIES", "AccuracyData", "load_data", "measured_accuracy", "measured_dynamics",
+           "dynamic_verdict", "overestimate", "percent_pm", "accuracy_lines", "DEPART_MIN", "RESOLVED_MAX"]
 
 #: the shipped data file, inside the package ``sce.data``
 DATA_FILE = "measured_accuracy.json"
@@ -61,12 +66,23 @@ RULE = ("per theory and shell: r = sim/theory at a measured (g, n_max) as measur
         "g and n_max ranges not measured; X = 1/r - 1 is the fraction by which the theory overestimates Γ")
 
 
+#: a class departs from one exponential when |Γ_dyn/Γ_stat − 1| > 3 errors and > DEPART_MIN; classes
+#: with a total error above RESOLVED_MAX enter no verdict
+DEPART_MIN = 0.02
+RESOLVED_MAX = 0.05
+
+
 class AccuracyData:
     """The measured points of one data file: ``header`` (its sources) and, per theory, a mapping
-    (n_max, g) -> {shell n: (r, σ_r)}."""
+    (n_max, g) -> {shell n: (r, σ_r)}; ``dynamics`` (the dynamics map's header) and ``cells``, a
+    mapping (n_max, g) -> [class rows: n2, n, ratio, ratio_err, beta, beta_err, realizations, source]."""
 
     def __init__(self, doc: dict):
         self.header = doc["header"]
+        dyn = doc.get("dynamics") or {}
+        self.dynamics = {k: v for k, v in dyn.items() if k != "cells"}
+        self.cells = {(float(c["nmax"]), float(c["g"])): [dict(zip(c["columns"], row)) for row in c["rows"]]
+                      for c in dyn.get("cells", ())}
         self.points: dict[str, dict[tuple[float, float], dict[int, tuple[float, float]]]] = {}
         for p in doc["points"]:
             shells = {int(n): (float(r), float(e)) for n, r, e in zip(p["n"], p["ratio"], p["ratio_err"])}
@@ -148,7 +164,8 @@ def measured_accuracy(g, nmax, theories=None, *, shells=None, lattice="box", dat
     header: its sources, date and version) and ``theories``: per theory ``measured`` (bool: some shell measured), ``reason`` (why
     not, or None) and ``shells``: per shell n, ``ratio`` and ``ratio_err`` (sim/theory), ``overestimate``
     and ``overestimate_err`` (X = 1/r − 1, a fraction), ``how`` (exact data or the points
-    interpolated between) and ``text`` (one line); the numbers are None where not measured.
+    interpolated between) and ``text`` (one line); the numbers are None where not measured; and
+    ``dynamics``, the measured Γ_dyn/Γ_stat at this (g, n_max) (`measured_dynamics`).
     ValueError for an unknown theory or lattice, or a g or n_max that is no coupling or cut-off.
     """
     data = load_data() if data is None else data
@@ -169,6 +186,7 @@ def measured_accuracy(g, nmax, theories=None, *, shells=None, lattice="box", dat
            "data": data.header, "theories": {}}
     for t in theories:
         out["theories"][t] = _theory(data, t, g, nmax, shells, lattice)
+    out["dynamics"] = measured_dynamics(g, nmax, lattice, data)
     return out
 
 
@@ -217,6 +235,72 @@ def _theory(data, theory, g, nmax, shells, lattice):
     return {"measured": measured, "reason": None if measured else "no shell measured", "shells": rows}
 
 
+def dynamic_verdict(rows) -> str:
+    """The words of one cell's dynamics verdict from its class rows (dicts with n, ratio, ratio_err;
+    resolved classes only: total error of Γ_dyn/Γ_stat <= RESOLVED_MAX): "quasi-linear within X %"
+    (X the largest |ratio − 1| + error), or "C(t) departs from one exponential by Y ± Z % at |n| >= n*"
+    (Y the error-weighted mean of 1 − ratio over the resolved classes from the smallest departing |n| up)."""
+    ok = [r for r in rows if math.isfinite(r["ratio"]) and math.isfinite(r["ratio_err"]) and r["ratio_err"] <= RESOLVED_MAX]
+    if not ok:
+        return "not resolved (no class with a ratio error <= %g)" % RESOLVED_MAX
+    dep = [r for r in ok if abs(r["ratio"] - 1) > max(3 * r["ratio_err"], DEPART_MIN)]
+    span = f"|n| = {min(r['n'] for r in ok):.3g} … {max(r['n'] for r in ok):.3g}"
+    if not dep:
+        x = max(abs(r["ratio"] - 1) + r["ratio_err"] for r in ok)
+        return f"quasi-linear within {100 * x:.1f} % ({span}, {len(ok)} classes)"
+    nstar = min(r["n"] for r in dep)
+    sel = [r for r in ok if r["n"] >= nstar]
+    w = [1 / r["ratio_err"] ** 2 for r in sel]
+    m = math.fsum(wi * (1 - r["ratio"]) for wi, r in zip(w, sel)) / math.fsum(w)
+    e = 1 / math.sqrt(math.fsum(w))
+    return (f"C(t) departs from one exponential by {100 * m:.1f} ± {100 * e:.1f} % at |n| >= {nstar:.3g} "
+            f"({len(dep)} of {len(ok)} resolved classes beyond 3σ; {span})")
+
+
+def measured_dynamics(g, nmax, lattice="box", data=None) -> dict:
+    """The measured Γ_dyn/Γ_stat of the exact dynamics at (g, n_max), where the dynamics map has that
+    cell; "not measured" elsewhere (no interpolation: the map has a few cells, and the ratio depends on
+    g and on |n|/n_max). Γ_dyn is the dt → 0 decay rate of C(t) over the window [0, 2]/Γ_stat, Γ_stat
+    exact from the sampler; 1 at every class would be the paper's quasi-linear dynamics.
+
+    Returns ``measured`` (bool), ``reason`` (why not, or None), ``g``, ``nmax``, ``classes`` (per |n|²
+    class: n2, n, ratio, ratio_err, beta, beta_err, realizations, source: the map's file), ``verdict``
+    (`dynamic_verdict`) and ``text`` (the lines `accuracy_lines` prints)."""
+    data = load_data() if data is None else data
+    g, nmax = float(g), float(nmax)
+    out = {"g": g, "nmax": "inf" if math.isinf(nmax) else int(nmax), "measured": False, "reason": None,
+           "classes": [], "verdict": None}
+    rows = data.cells.get((nmax, g))
+    if math.isinf(nmax):
+        out["reason"] = "n_max = ∞: the dynamics are measured on finite lattices"
+    elif lattice is None:
+        out["reason"] = "a continuous-only solve: the dynamics map measures the box lattice's classes"
+    elif lattice != "box":
+        out["reason"] = "disk lattice: the dynamics map runs the box lattice"
+    elif rows is None:
+        have = sorted(data.cells)
+        out["reason"] = ("the dynamics map has no cell at this (g, n_max); measured: "
+                         + (", ".join(f"n_max = {int(n)}: g = " + ", ".join(f"{gg:g}" for nn, gg in have if nn == n)
+                                      for n in sorted({n for n, _ in have})) or "none"))
+    if out["reason"] is not None:
+        out["text"] = [f"Γ_dyn/Γ_stat: not measured ({out['reason']})"]
+        return out
+    out.update(measured=True, classes=[dict(r) for r in rows], verdict=dynamic_verdict(rows))
+    first = rows[0]
+    big = [r for r in rows if r["n"] >= nmax / 2 and math.isfinite(r["ratio"]) and r["ratio_err"] <= RESOLVED_MAX]
+    text = [f"measured dynamics (exact data, g = {g:g}, n_max = {int(nmax)}, dt -> 0): Γ_dyn/Γ_stat at "
+            f"|n|^2 = {first['n2']}: {first['ratio']:.3f} ± {first['ratio_err']:.3f} ({first['realizations']} "
+            f"realizations, {first['source']})"]
+    if big:
+        w = [1 / r["ratio_err"] ** 2 for r in big]
+        m = math.fsum(wi * r["ratio"] for wi, r in zip(w, big)) / math.fsum(w)
+        text.append(f"  classes |n| >= n_max/2 ({len(big)}): Γ_dyn/Γ_stat = {m:.3f} ± {1 / math.sqrt(math.fsum(w)):.3f} "
+                    f"(error-weighted mean), range {min(r['ratio'] for r in big):.3f} … {max(r['ratio'] for r in big):.3f}")
+    text.append(f"  verdict: {out['verdict']}")
+    out["text"] = text
+    return out
+
+
 def _compact(x: float, err: float) -> str:
     """100x with the error in the last digit(s) in parentheses, the error to one significant figure:
     '48.3(5)'."""
@@ -240,4 +324,6 @@ def accuracy_lines(acc: dict) -> list[str]:
             by = ", ".join(f"{s['n']}: " + ("-" if s["ratio"] is None else _compact(s["overestimate"], s["overestimate_err"]))
                            for s in v["shells"])
             lines.append(f"{t} X (%) by shell: {by}")
+    if "dynamics" in acc:
+        lines += acc["dynamics"]["text"]
     return lines

@@ -67,7 +67,7 @@ def test_measured_points_are_the_report_csv_exactly():
 def test_the_shipped_file_is_what_the_generator_makes():
     """Regenerating from the committed CSVs gives the shipped file byte for byte (a hand edit of
     either fails here)."""
-    assert AD.render(*AD.collect(AD.REPORT_DIR)) == SHIPPED.read_text(encoding="utf-8")
+    assert AD.render(*AD.collect(AD.REPORT_DIR), AD.collect_dynamics(AD.REPORT_DIR)) == SHIPPED.read_text(encoding="utf-8")
     assert load_data().header["sources"][0]["file"] == "validation/reports/table_statics.csv"
 
 
@@ -244,3 +244,87 @@ def test_the_generator_cli_bad_input(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         AD.main(["--report", str(d), "--out", str(tmp_path / "x.json")])
     assert e.value.code == 2 and "missing columns" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- the measured dynamics
+DYNMAP = ROOT / "validation" / "reports" / "dynamics"
+
+
+def _map_rows(path):
+    with open(path, newline="") as fh:
+        return [r for r in csv.DictReader(fh) if math.isfinite(float(r["ratio"])) and float(r["ratio_err"]) > 0]
+
+
+def test_measured_dynamics_are_the_maps_numbers_with_the_smaller_error():
+    """At every cell of the committed maps, each class is the map's row with the smaller total error
+    (the main map or its largest-scale refinement), to the CSV's digits."""
+    rows = {}
+    for path in sorted(DYNMAP.glob("**/dynamics_map.csv")):
+        for r in _map_rows(path):
+            k = (float(r["g"]), int(r["nmax"]), int(r["n2"]))
+            if k not in rows or float(r["ratio_err"]) < float(rows[k]["ratio_err"]):
+                rows[k] = r
+    cells = {(g, nm) for g, nm, _ in rows}
+    assert len(cells) >= 20
+    for g, nm in cells:
+        d = measured_accuracy(g, nm)["dynamics"]
+        assert d["measured"] and d["reason"] is None
+        want = sorted((k[2], v) for k, v in rows.items() if k[:2] == (g, nm))
+        assert [c["n2"] for c in d["classes"]] == [n2 for n2, _ in want]
+        for c, (_, r) in zip(d["classes"], want):
+            assert (c["ratio"], c["ratio_err"], c["realizations"]) == (float(r["ratio"]), float(r["ratio_err"]),
+                                                                      int(r["realizations"]))
+    # the refinement's |n|^2 = 1 at g = 0.05, n_max = 8 (R >= 100) beats the map's R = 10
+    d = measured_accuracy(0.05, 8)["dynamics"]
+    assert d["classes"][0]["source"].endswith("largest/dynamics_map.csv") and d["classes"][0]["realizations"] > 100
+
+
+def _dyn_data(cells):
+    cols = ["n2", "n", "ratio", "ratio_err", "beta", "beta_err", "realizations", "source"]
+    return AccuracyData({"header": {"date": None}, "points": [], "dynamics": {"cells": [
+        {"g": g, "nmax": nm, "columns": cols,
+         "rows": [[k, math.sqrt(k), r, e, None, None, 10, "m.csv"] for k, (r, e) in sorted(cl.items())]}
+        for (g, nm), cl in cells.items()]}})
+
+
+def test_measured_dynamics_text_and_verdict_from_synthetic_cells():
+    # classes 1 (|n| = 1), 4 (|n| = 2), 8 (2.83), 9 (3) at n_max = 4: the three at |n| >= 2 enter the mean
+    data = _dyn_data({(0.01, 4): {1: (0.93, 0.03), 4: (0.8, 0.01), 8: (0.9, 0.02), 9: (0.85, 0.2)}})
+    d = measured_accuracy(0.01, 4, data=data)["dynamics"]
+    assert d["measured"] and d["text"][0].endswith("(10 realizations, m.csv)")
+    assert "|n|^2 = 1: 0.930 ± 0.030" in d["text"][0]
+    w = [1 / 0.01 ** 2, 1 / 0.02 ** 2]   # class 9 is not resolved (error 0.2 > 0.05)
+    m = (w[0] * 0.8 + w[1] * 0.9) / sum(w)
+    assert f"= {m:.3f} ± {1 / math.sqrt(sum(w)):.3f}" in d["text"][1] and "(2)" in d["text"][1]
+    # departing: |0.8 − 1| > 3·0.01 and > 0.02; from |n| = 2 up the resolved classes 4 and 8
+    assert d["verdict"].startswith(f"C(t) departs from one exponential by {100 * (1 - m):.1f} ± "
+                                   f"{100 / math.sqrt(sum(w)):.1f} % at |n| >= 2 (2 of 3 resolved")
+    ok = measured_accuracy(0.01, 4, data=_dyn_data({(0.01, 4): {1: (0.99, 0.01), 2: (1.01, 0.02)}}))["dynamics"]
+    assert ok["verdict"].startswith("quasi-linear within 3.0 %")
+    # the lines reach the solver's text
+    assert any(line.startswith("measured dynamics") for line in
+               __import__("sce.accuracy", fromlist=["x"]).accuracy_lines(measured_accuracy(0.01, 4, data=data)))
+
+
+@pytest.mark.parametrize("g, nmax, lattice, word", [(0.01, 8, "box", "no cell at this (g, n_max); measured: n_max = 4: g = 0.01"),
+                                                    (0.02, 4, "box", "no cell"),
+                                                    (0.01, math.inf, "box", "n_max = ∞"),
+                                                    (0.01, 4, "disk", "disk lattice"),
+                                                    (0.01, 4, None, "continuous-only")])
+def test_measured_dynamics_elsewhere_not_measured(g, nmax, lattice, word):
+    data = _dyn_data({(0.01, 4): {1: (0.93, 0.03)}})
+    d = measured_accuracy(g, nmax, lattice=lattice, data=data)["dynamics"]
+    assert not d["measured"] and d["classes"] == [] and word in d["reason"]
+    assert d["text"] == [f"Γ_dyn/Γ_stat: not measured ({d['reason']})"]
+
+
+def test_solver_prints_the_measured_dynamics_where_the_map_has_the_cell():
+    rc = subprocess.run([sys.executable, "-m", "sce.solve", "--g", "0.05", "--nmax", "8"], capture_output=True,
+                        text=True, cwd=ROOT)
+    assert rc.returncode == 0
+    r1 = next(r for r in _map_rows(DYNMAP / "largest" / "dynamics_map.csv")
+              if (r["g"], r["nmax"], r["n2"]) == ("0.05", "8", "1"))
+    assert (f"Γ_dyn/Γ_stat at |n|^2 = 1: {float(r1['ratio']):.3f} ± {float(r1['ratio_err']):.3f}"
+            in rc.stdout), rc.stdout[-2000:]
+    assert "# Γ_dyn/Γ_stat: not measured" in subprocess.run(
+        [sys.executable, "-m", "sce.solve", "--g", "0.1", "--nmax", "20"], capture_output=True, text=True, cwd=ROOT).stdout

@@ -37,6 +37,10 @@ import time
 
 import numpy as np
 
+# the verdict's words and thresholds are sce's (sce.solve prints the same verdict from the shipped map)
+from sce.accuracy import DEPART_MIN, RESOLVED_MAX  # noqa: F401  (the page's thresholds)
+from sce.accuracy import dynamic_verdict as verdict
+
 from ..engine.measure import fit_gamma, jackknife
 from ..engine.runner import make_executor
 from . import dynamics_plan as DP
@@ -47,10 +51,6 @@ __all__ = ["WINDOWS", "DEPARTURE_K", "class_estimates", "pipeline_quantities", "
 WINDOWS = (1.0, 2.0, 3.0)
 DEPARTURE_K = (1, 2, 3)
 MAIN_WINDOW = 2.0
-#: the page's thresholds: a class departs when |ratio − 1| > 3 errors and > DEPART_MIN; classes
-#: with a total error above RESOLVED_MAX do not enter a verdict
-DEPART_MIN = 0.02
-RESOLVED_MAX = 0.05
 TARGET_N1, TARGET_OTHER = 0.03, 0.02
 PROG = "validation.report"
 #: the exponents the page compares z with (η from validation/reports/scaling/scaling.md)
@@ -210,6 +210,9 @@ def analyse_cell(cell, data, windows=WINDOWS) -> list:
             if w == MAIN_WINDOW:
                 row["gamma_dyn"], row["gamma_dyn_err"] = d["value"][j], _total(d)[j]
                 row["ratio_order"], row["ratio_order_err"] = d["order"][j], d["order_err"][j]
+                # the total error's parts (the refinement plan sizes realizations and levels from them)
+                row["ratio_stat"] = math.hypot(d["stat"][j] / gs[j], r * rel[j])
+                row["ratio_extrap"] = abs(d["value"][j] - d["fine"][j]) / gs[j]
         for k in DEPARTURE_K:
             d = est[f"departure_{k}"]
             # the sampler's error of Γ_stat moves the time k/Γ_stat: δ ≈ (1 + dep) k ratio δΓ/Γ
@@ -239,32 +242,11 @@ def dynamic_exponent(rows, nmin=2.0):
     return float(beta[1]), float(math.sqrt(cov[1, 1] * max(chi2, 1.0))), len(use)
 
 
-def verdict(rows) -> str:
-    """The words of one cell's verdict from its rows (resolved classes only: total error of the
-    ratio <= RESOLVED_MAX): "quasi-linear within X %" (X the largest |ratio − 1| + error), or "C(t)
-    departs from one exponential by Y ± Z % at |n| >= n*" (Y the error-weighted mean of
-    1 − ratio over the departing classes from the smallest departing |n| up)."""
-    ok = [r for r in rows if np.isfinite(r["ratio"]) and np.isfinite(r["ratio_err"]) and r["ratio_err"] <= RESOLVED_MAX]
-    if not ok:
-        return "not resolved (no class with a ratio error <= %g)" % RESOLVED_MAX
-    dep = [r for r in ok if abs(r["ratio"] - 1) > max(3 * r["ratio_err"], DEPART_MIN)]
-    span = f"|n| = {min(r['n'] for r in ok):.3g} … {max(r['n'] for r in ok):.3g}"
-    if not dep:
-        x = max(abs(r["ratio"] - 1) + r["ratio_err"] for r in ok)
-        return f"quasi-linear within {100 * x:.1f} % ({span}, {len(ok)} classes)"
-    nstar = min(r["n"] for r in dep)
-    sel = [r for r in ok if r["n"] >= nstar]
-    w = np.array([1 / r["ratio_err"] ** 2 for r in sel])
-    y = np.array([1 - r["ratio"] for r in sel])
-    m, e = float(np.sum(w * y) / np.sum(w)), float(1 / math.sqrt(np.sum(w)))
-    return (f"C(t) departs from one exponential by {100 * m:.1f} ± {100 * e:.1f} % at |n| >= {nstar:.3g} "
-            f"({len(dep)} of {len(ok)} resolved classes beyond 3σ; {span})")
-
-
 HEAD = ("g", "nmax", "n2", "gamma_stat", "gamma_stat_err", "gamma_stat_run", "gamma_stat_run_err", "gamma_dyn",
         "gamma_dyn_err", "ratio", "ratio_err")
 TAIL = ("departure_1", "departure_1_err", "departure_2", "departure_2_err", "departure_3", "departure_3_err",
-           "relvar", "relvar_err", "beta", "beta_err", "ratio_order", "ratio_order_err", "dt_extrapolated",
+           "relvar", "relvar_err", "beta", "beta_err", "ratio_order", "ratio_order_err", "ratio_stat", "ratio_extrap",
+           "dt_extrapolated",
            "controlled", "levels", "dt", "realizations")
 
 
@@ -325,6 +307,19 @@ def draw(outdir, rows):
     plt.close(fig)
 
 
+def _levels_text(cells) -> str:
+    """'L = 3 at n_max = 4, 2 at n_max = 8' style: the levels of the cells, per n_max where they agree."""
+    by = {}
+    for c in cells:
+        by.setdefault(c.nmax, set()).add(c.levels)
+    parts = []
+    for n in sorted(by):
+        Ls = sorted(by[n])
+        parts.append(f"{Ls[0]} at n_max = {n}" if len(Ls) == 1 else
+                     f"{', '.join(map(str, Ls))} at n_max = {n} (per cell: the table's R, L)")
+    return "L = " + "; ".join(parts)
+
+
 def page(cells, rows_by_cell, missing, argv, wall, budget_s, measured=(0.0, 0.0)) -> str:
     """dynamics.md: the verdicts per cell, the coverage, z, the table of |n|² = 1 and the missing cells."""
     L = ["# The dynamics map: is C(t) one exponential at every scale?", "",
@@ -337,11 +332,12 @@ def page(cells, rows_by_cell, missing, argv, wall, budget_s, measured=(0.0, 0.0)
          f"against {measured[1]:.0f} s projected for them (compute seconds summed over the cells' runs, on the "
          "machine that made the page).", "",
          "Method: per cell, R HMC chains give the exact Γ_stat per |n|² class and each chain's final "
-         "state starts one Langevin realization; the dynamics run at coupled levels dt, dt/2 (dt/4 at "
-         "n_max = 4, which checks the observed order) from one Brownian path, dt = C/Γ_nl with C = 0.4 "
-         "(g <= 0.02), 0.2 (g <= 0.2), 0.1 (above), capped at 0.05/Γ_1; |n|² = 1 with the control "
-         "variate. Values are the dt → 0 extrapolation 2Q(dt/2) − Q(dt); errors are the jackknife over "
-         "realizations ⊕ |extrapolated − finest level| ⊕ the sampler's error of Γ_stat.", ""]
+         "state starts one Langevin realization; the dynamics run at L coupled levels dt, dt/2, …, "
+         "dt/2^(L−1) from one Brownian path (" + _levels_text(cells) + "; three or more check the observed "
+         "order), dt = C/Γ_nl with C = 0.4 (g <= 0.02), 0.2 (g <= 0.2), 0.1 (above), capped at 0.05/Γ_1; "
+         "|n|² = 1 with the control variate. Values are the dt → 0 extrapolation 2Q(h) − Q(2h) from the "
+         "two finest levels; errors are the jackknife over realizations ⊕ |extrapolated − finest level| "
+         "⊕ the sampler's error of Γ_stat (the CSV's ratio_stat and ratio_extrap give the parts).", ""]
     L += ["## Verdict per cell", "", "| g | n_max | verdict | coverage goal |", "|---|---|---|---|"]
     for c in cells:
         rows = rows_by_cell.get((c.g, c.nmax))
@@ -351,14 +347,14 @@ def page(cells, rows_by_cell, missing, argv, wall, budget_s, measured=(0.0, 0.0)
         met, txt = coverage(rows, c.g, c.nmax)
         L.append(f"| {c.g:g} | {c.nmax} | {verdict(rows)} | {'met' if met else 'not met'}: {txt} |")
     L += ["", "## |n|² = 1 (control variate) and the shape of C(t)", "",
-          "| g | n_max | Γ_stat (HMC) | Γ_stat (run) | ratio [0,1] | ratio [0,2] | ratio [0,3] | e²C(2/Γ)−1 | κ2/κ1² | β | order |",
-          "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| g | n_max | R | L | Γ_stat (HMC) | Γ_stat (run) | ratio [0,1] | ratio [0,2] | ratio [0,3] | e²C(2/Γ)−1 | κ2/κ1² | β | order |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in cells:
         rows = rows_by_cell.get((c.g, c.nmax))
         if rows is None:
             continue
         r = rows[0]
-        L.append(f"| {c.g:g} | {c.nmax} | {_fmt(r['gamma_stat'], r['gamma_stat_err'])} | "
+        L.append(f"| {c.g:g} | {c.nmax} | {c.realizations} | {c.levels} | {_fmt(r['gamma_stat'], r['gamma_stat_err'])} | "
                  f"{_fmt(r['gamma_stat_run'], r['gamma_stat_run_err'])} | {_fmt(r.get('ratio_w1', math.nan), r.get('ratio_w1_err', math.nan))} | "
                  f"{_fmt(r['ratio'], r['ratio_err'])} | {_fmt(r.get('ratio_w3', math.nan), r.get('ratio_w3_err', math.nan))} | "
                  f"{_fmt(r['departure_2'], r['departure_2_err'])} | {_fmt(r['relvar'], r['relvar_err'])} | "

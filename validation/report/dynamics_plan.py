@@ -25,7 +25,7 @@ from . import cache as RR
 from .plan import MS_PER_UNIT, gamma_1
 
 __all__ = ["FULL_G", "QUICK_G", "NMAX", "NMAX_LARGE", "NMAX_LARGE_G", "LARGEST_G", "LARGEST_TARGET", "step_constant",
-           "Cell", "plan", "largest_plan", "cell_key", "cell_cost", "run_cell", "load_cell", "cached"]
+           "Cell", "plan", "refine", "largest_plan", "cell_key", "cell_cost", "run_cell", "load_cell", "cached"]
 
 FULL_G = (0.001, 0.003, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
 QUICK_G = (0.05, 1.0)
@@ -105,12 +105,40 @@ def plan(gs=FULL_G, nmaxs=None, *, quick=False, tiny=False, seed=2024, large=Tru
     return cells
 
 
+def refine(r0, levels0, e0, target, stat=None, extrap=None, safety=LARGEST_SAFETY, more_levels=2):
+    """(realizations, levels) that bring a measured total error e0 (R0 = r0 realizations, levels0
+    levels) to `target` at the least cost R (2^L − 1). A cell at or below the target keeps (r0, levels0).
+    With the error's parts known (`stat`, the jackknife error, ∝ 1/√R; `extrap`, the extrapolation
+    term |Q_0 − Q(h)|, first order in the finest step so halved by each added level) every L in
+    levels0 … levels0 + more_levels is tried: R = ceil(safety · r0 (stat/s)²) with s = √(target² − x_L²);
+    without them the error is taken as statistical: R = ceil(safety · r0 (e0/target)²), levels0."""
+    if not e0 > target:
+        return int(r0), int(levels0)
+    if stat is None or extrap is None or not (math.isfinite(stat) and math.isfinite(extrap)):
+        return max(int(r0), math.ceil(safety * r0 * (e0 / target) ** 2)), int(levels0)
+    best = None
+    for L in range(int(levels0), int(levels0) + more_levels + 1):
+        x = abs(extrap) / 2.0 ** (L - levels0)
+        if x >= target:
+            continue
+        R = max(int(r0), math.ceil(safety * r0 * stat ** 2 / (target ** 2 - x ** 2)))
+        if best is None or R * (2 ** L - 1) < best[0] * (2 ** best[1] - 1):
+            best = (R, L)
+    if best is None:
+        raise ValueError(f"an extrapolation error of {abs(extrap):.3g} stays above the target {target:g} "
+                         f"even with {more_levels} more levels")
+    return best
+
+
 def largest_plan(map_csv, target=LARGEST_TARGET, *, seed=2024, gs=LARGEST_G, nmaxs=NMAX,
                  safety=LARGEST_SAFETY) -> list:
     """The largest-scale cells: (g, n_max) in gs × nmaxs with the map's run parameters, R realizations
-    sized from the |n|² = 1 total error e0 that the map `map_csv` (a dynamics_map.csv) measured with
-    R0 realizations: R = ceil(safety · R0 (e0/target)²) (the error falls as 1/√R). Seeded apart from
-    the map's cells (seed + 1000 i + n_max + 500), cheapest first. ValueError when the map lacks a cell."""
+    and L levels sized by `refine` from the |n|² = 1 error that the map `map_csv` (a dynamics_map.csv)
+    measured with R0 realizations: from its total error e0 alone, R = ceil(safety · R0 (e0/target)²);
+    where the map has the error's parts (columns ratio_stat, ratio_extrap, levels) the cheapest
+    (R, L). A cell already at the target keeps its R0 and levels, so a page made from the cells of
+    its own map regenerates from its cache. Seeded apart from the map's cells (seed + 1000 i + n_max
+    + 500), cheapest first. ValueError when the map lacks a cell."""
     import csv
 
     if not (0 < target < 1):
@@ -120,16 +148,24 @@ def largest_plan(map_csv, target=LARGEST_TARGET, *, seed=2024, gs=LARGEST_G, nma
             rows = [r for r in csv.DictReader(fh) if int(r["n2"]) == 1]
     except (OSError, KeyError, ValueError) as e:
         raise ValueError(f"cannot read the |n|^2 = 1 rows of {map_csv}: {e}") from None
+
+    def num(r, k):
+        return float(r[k]) if r.get(k) not in (None, "") else None
+
     cells = []
     for i, g in enumerate(float(x) for x in gs):
         for n in nmaxs:
             r = next((r for r in rows if float(r["g"]) == g and int(r["nmax"]) == int(n)), None)
             if r is None:
                 raise ValueError(f"{map_csv} has no |n|^2 = 1 row at g = {g:g}, n_max = {n}")
-            e0, r0 = float(r["ratio_err"]), int(r["realizations"])
-            R = max(r0, math.ceil(safety * r0 * (e0 / target) ** 2))
             base = _cell(g, int(n), seed + 1000 * i + int(n) + 500, False, False)
-            cells.append(Cell(**dict(asdict(base), realizations=R)))
+            try:
+                levels0 = int(r["levels"]) if r.get("levels") not in (None, "") else base.levels
+                R, L = refine(int(r["realizations"]), levels0, float(r["ratio_err"]), target,
+                              num(r, "ratio_stat"), num(r, "ratio_extrap"), safety=safety)
+            except ValueError as e:
+                raise ValueError(f"{map_csv}, g = {g:g}, n_max = {n}: {e}") from None
+            cells.append(Cell(**dict(asdict(base), realizations=R, levels=L)))
     return sorted(cells, key=cell_cost)
 
 

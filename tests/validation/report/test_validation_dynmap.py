@@ -166,6 +166,66 @@ def test_largest_plan_sizes_the_realizations_from_the_map_errors(tmp_path):
     assert next(c for c in cells if (c.g, c.nmax) == (0.05, 8)).realizations == 10
 
 
+def test_refine_keeps_a_cell_at_its_target_and_otherwise_takes_the_cheapest_levels():
+    # at or below the target: unchanged, whatever the parts
+    assert DP.refine(213, 2, 0.03, 0.03, 0.02, 0.02) == (213, 2)
+    # only the total known: all of it statistical, the levels kept
+    assert DP.refine(10, 2, 0.06, 0.03) == (math.ceil(1.25 * 10 * 4), 2)
+    # with the parts: brute force over L = L0 … L0 + 2 of R (2^L − 1), the extrapolation halved per level
+    for r0, L0, s, x in ((213, 2, 0.029, 0.050), (174, 2, 0.032, 0.0405), (300, 3, 0.0213, 0.0214), (50, 2, 0.1, 0.001)):
+        e0 = math.hypot(s, x)
+        opts = []
+        for L in range(L0, L0 + 3):
+            xl = x * 0.5 ** (L - L0)
+            if xl < 0.03:
+                R = max(r0, math.ceil(1.25 * r0 * s * s / (0.03 ** 2 - xl ** 2)))
+                opts.append((R * (2 ** L - 1), R, L))
+        R, L = DP.refine(r0, L0, e0, 0.03, s, x)
+        assert (R * (2 ** L - 1), R, L) == min(opts)
+        # the plan it makes reaches the target by the same error model
+        assert math.hypot(s * math.sqrt(1.25 * r0 / R), x * 0.5 ** (L - L0)) <= 0.03 + 1e-12
+    # the extrapolation at the target even with two more levels: refused with the number
+    with pytest.raises(ValueError, match="extrapolation error of 0.2 stays above"):
+        DP.refine(10, 2, 0.3, 0.03, 0.1, 0.2)
+
+
+def test_largest_plan_from_a_map_with_the_error_parts_and_its_fixed_point(tmp_path):
+    """A map with ratio_stat, ratio_extrap and levels: each cell refined by `refine`; a map whose cells
+    all meet the target plans exactly its own cells (R and levels), so the page regenerates from cache."""
+    def write(path, parts):
+        lines = ["g,nmax,n2,ratio_err,ratio_stat,ratio_extrap,levels,realizations"]
+        for (g, n), (s, x, L, R) in parts.items():
+            lines += [f"{g},{n},1,{math.hypot(s, x)},{s},{x},{L},{R}", f"{g},{n},2,9.9,9.9,0,{L},{R}"]
+        path.write_text("\n".join(lines) + "\n")
+        return path
+
+    parts = {(g, n): (0.029, 0.05 - 0.01 * i, 2 + (n == 4), 100 + n) for i, g in enumerate(DP.LARGEST_G) for n in DP.NMAX}
+    cells = DP.largest_plan(write(tmp_path / "a.csv", parts))
+    for c in cells:
+        s, x, L, R = parts[(c.g, c.nmax)]
+        assert (c.realizations, c.levels) == DP.refine(R, L, math.hypot(s, x), 0.03, s, x)
+    met = {k: (0.02, 0.01, L + 1, 3 * R) for k, (s, x, L, R) in parts.items()}
+    again = DP.largest_plan(write(tmp_path / "b.csv", met))
+    assert {(c.g, c.nmax): (c.levels, c.realizations) for c in again} == {k: (v[2], v[3]) for k, v in met.items()}
+
+
+def test_the_total_error_splits_into_its_statistical_and_extrapolation_parts():
+    """ratio_err² = ratio_stat² + ratio_extrap² in every row of a cell, ratio_extrap the |Q_0 − Q(h)|
+    of the main window (here a known linear bias: Γ(1 + b h) at h, h/2)."""
+    gam = np.array([1.0, 2.0])
+    h, b = np.array([0.2, 0.1]), 0.3
+    Z = rows_from_C([np.exp(-np.outer(LAGS, gam * (1 + b * hl))) for hl in h], R=4)
+    Z = Z * (1 + 0.01 * np.arange(4))[:, None, None, None]   # a spread of the class variance: a nonzero jackknife
+    cell = DP.Cell(0.1, 2, 2, 0.1, 6.0, 6.0, 4, 10, 1)
+    data = dict(labels=np.array([1, 2]), hmc_gamma=gam, hmc_gamma_err=0.01 * gam, Z=Z, lags=LAGS,
+                Zc=Z[..., :1], control_lags=LAGS)
+    rows = D.analyse_cell(cell, data)
+    for r in rows:
+        assert r["ratio_err"] == pytest.approx(math.hypot(r["ratio_stat"], r["ratio_extrap"]), rel=1e-12)
+        assert r["ratio_extrap"] == pytest.approx(b * h[-1], rel=1e-8)
+        assert r["ratio_stat"] > 0
+
+
 def test_largest_scale_command_line(tmp_path, capsys, monkeypatch):
     errs = {(g, n): 0.1 for g in DP.LARGEST_G for n in DP.NMAX}
     m = _map_csv(tmp_path / "m.csv", errs)
