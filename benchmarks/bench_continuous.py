@@ -48,4 +48,8 @@ def main(repeats=21):
 
 
 if __name__ == "__main__":
-    main()
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=21, help="timings per case (median; default 21)")
+    main(ap.parse_args().repeats)

@@ -34,7 +34,7 @@ import numpy as np
 
 sys.path.insert(0, ".")
 from validation import BlowUpError, build_spec  # noqa: E402
-from validation.api import _run_data  # noqa: E402
+from validation.strategies import run_langevin  # noqa: E402
 from validation.engine import ensemble  # noqa: E402
 from validation.engine.integrators import ETD, pow2_below  # noqa: E402
 from validation.engine.lattice import CompactLattice  # noqa: E402
@@ -61,8 +61,7 @@ def method(g, nmax, dt, L, control, a, costs):
               control_class=1 if control else 0)
     base = build_spec(g, nmax, **kw)
     specs = level_specs(base, max(L, 2))[-L:] if L > 1 else [base]
-    datas = [_run_data(s, executor=None, workers=1, checkpoint=None, progress=False, segment=None,
-                       stop_after_segments=None) for s in specs]
+    datas = [run_langevin(s) for s in specs]
     lat = CompactLattice(nmax)
     if control:
         rows, lags, norm = [control_rows(d) for d in datas], np.arange(datas[0]["ctl_Ph"].shape[1]) * base.dt * base.control_every, True

@@ -41,4 +41,8 @@ def main(repeats=3):
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3)
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("repeats", nargs="?", type=int, default=3, help="timings per size (median; default 3)")
+    main(ap.parse_args().repeats)
