@@ -50,7 +50,7 @@ from importlib import resources
 from . import theories as _theories
 
 __all__ = ["DATA_FILE", "THEORIES", "AccuracyData", "load_data", "measured_accuracy", "measured_dynamics",
-           "dynamic_verdict", "overestimate", "percent_pm", "accuracy_lines", "DEPART_MIN", "RESOLVED_MAX"]
+           "dynamic_verdict", "dynamics_summary", "overestimate", "percent_pm", "accuracy_lines", "DEPART_MIN", "RESOLVED_MAX"]
 
 #: the shipped data file, inside the package ``sce.data``
 DATA_FILE = "measured_accuracy.json"
@@ -285,20 +285,33 @@ def measured_dynamics(g, nmax, lattice="box", data=None) -> dict:
     if out["reason"] is not None:
         out["text"] = [f"Γ_dyn/Γ_stat: not measured ({out['reason']})"]
         return out
-    out.update(measured=True, classes=[dict(r) for r in rows], verdict=dynamic_verdict(rows))
-    first = rows[0]
-    big = [r for r in rows if r["n"] >= nmax / 2 and math.isfinite(r["ratio"]) and r["ratio_err"] <= RESOLVED_MAX]
+    sm = dynamics_summary(rows, nmax)
+    out.update(measured=True, classes=[dict(r) for r in rows], verdict=sm["verdict"])
+    first = sm["first"]
     text = [f"measured dynamics (exact data, g = {g:g}, n_max = {int(nmax)}, dt -> 0): Γ_dyn/Γ_stat at "
             f"|n|^2 = {first['n2']}: {first['ratio']:.3f} ± {first['ratio_err']:.3f} ({first['realizations']} "
             f"realizations, {first['source']})"]
-    if big:
-        w = [1 / r["ratio_err"] ** 2 for r in big]
-        m = math.fsum(wi * r["ratio"] for wi, r in zip(w, big)) / math.fsum(w)
-        text.append(f"  classes |n| >= n_max/2 ({len(big)}): Γ_dyn/Γ_stat = {m:.3f} ± {1 / math.sqrt(math.fsum(w)):.3f} "
-                    f"(error-weighted mean), range {min(r['ratio'] for r in big):.3f} … {max(r['ratio'] for r in big):.3f}")
+    if sm["large"] is not None:
+        m, e, k, lo, hi = sm["large"]
+        text.append(f"  classes |n| >= n_max/2 ({k}): Γ_dyn/Γ_stat = {m:.3f} ± {e:.3f} "
+                    f"(error-weighted mean), range {lo:.3f} … {hi:.3f}")
     text.append(f"  verdict: {out['verdict']}")
     out["text"] = text
     return out
+
+
+def dynamics_summary(rows, nmax) -> dict:
+    """One dynamics cell in brief, from its class rows (dicts with n2, n, ratio, ratio_err, ascending
+    |n|²): ``first`` (the |n|² = 1 row, or the smallest class), ``large`` (the resolved classes with
+    |n| >= n_max/2: (error-weighted mean of Γ_dyn/Γ_stat, its error, count, smallest, largest), or None)
+    and ``verdict`` (`dynamic_verdict`)."""
+    big = [r for r in rows if r["n"] >= nmax / 2 and math.isfinite(r["ratio"]) and r["ratio_err"] <= RESOLVED_MAX]
+    large = None
+    if big:
+        w = [1 / r["ratio_err"] ** 2 for r in big]
+        large = (math.fsum(wi * r["ratio"] for wi, r in zip(w, big)) / math.fsum(w), 1 / math.sqrt(math.fsum(w)),
+                 len(big), min(r["ratio"] for r in big), max(r["ratio"] for r in big))
+    return {"first": rows[0], "large": large, "verdict": dynamic_verdict(rows)}
 
 
 def _compact(x: float, err: float) -> str:

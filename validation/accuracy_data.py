@@ -35,7 +35,7 @@ from sce.accuracy import DATA_FILE
 from sce.cli_util import ArgumentParser, dumps
 
 __all__ = ["COLUMNS", "DYNAMICS_COLUMNS", "REPORT_DIR", "OUT", "rows_from_statics_table", "read_statics",
-           "read_scaling", "read_dynamics", "collect", "collect_dynamics", "render", "write_accuracy_data", "main"]
+           "read_scaling", "read_dynamics", "best_classes", "collect", "collect_dynamics", "render", "write_accuracy_data", "main"]
 
 #: the columns of a row (and of the scaling study's accuracy.csv)
 COLUMNS = ("g", "nmax", "n", "theory", "ratio", "ratio_err")
@@ -139,9 +139,9 @@ def read_dynamics(path, source) -> dict:
     return out
 
 
-def _dynamics(maps) -> list:
-    """The data file's dynamics cells from [{(g, n_max): {n2: row}}]: per class the row with the
-    smallest total error among the maps, cells sorted by (n_max, g), classes by |n|²."""
+def best_classes(maps) -> dict:
+    """{(g, n_max): [class rows, ascending |n|²]} from [{(g, n_max): {n2: row}}] (`read_dynamics`):
+    per class the row with the smallest total error among the maps, cells in (n_max, g) order."""
     best = {}
     for m in maps:
         for key, classes in m.items():
@@ -149,9 +149,13 @@ def _dynamics(maps) -> list:
             for n2, row in classes.items():
                 if n2 not in cell or row["ratio_err"] < cell[n2]["ratio_err"]:
                     cell[n2] = row
-    return [{"g": g, "nmax": nm, "columns": list(DYNAMICS_COLUMNS),
-             "rows": [[cl[n2][k] for k in DYNAMICS_COLUMNS] for n2 in sorted(cl)]}
-            for (g, nm), cl in sorted(best.items(), key=lambda kv: (kv[0][1], kv[0][0]))]
+    return {key: [cl[n2] for n2 in sorted(cl)] for key, cl in sorted(best.items(), key=lambda kv: (kv[0][1], kv[0][0]))}
+
+
+def _dynamics(maps) -> list:
+    """The data file's dynamics cells (`best_classes`), one list of values per class."""
+    return [{"g": g, "nmax": nm, "columns": list(DYNAMICS_COLUMNS), "rows": [[r[k] for k in DYNAMICS_COLUMNS] for r in rows]}
+            for (g, nm), rows in best_classes(maps).items()]
 
 
 def _source(path, report_dir, markdown, command):

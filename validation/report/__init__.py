@@ -40,6 +40,7 @@ from ..bridge import cached_theories
 from ..engine.runner import InlineExecutor, make_executor
 
 from . import cache as RR
+from . import dynamics_headline
 from .analysis import QI_MAX_GDT, GResult, analyse
 from .figures import draw_all, n_cont
 from .plan import REPORT_SEED, EQUILIBRIUM_G, EQUILIBRIUM_REALIZATIONS, FIT_WINDOW, FULL_G, FULL_NMAX, MS_PER_UNIT, QUICK_G, QUICK_NMAX, plan, projected_cost
@@ -85,7 +86,8 @@ def build_report(outdir, gs, nmax, *, quick=False, workers=2, scheduler=None, se
     draw_all(outdir, results, names)
     runs_table = runs_rows(runs, got)
     write_tables(outdir, results, names, runs_table)
-    text = report_text(results, names, missing_names, runs_table, list(argv), time.perf_counter() - t0)
+    text = report_text(results, names, missing_names, runs_table, list(argv), time.perf_counter() - t0,
+                       dynamics_block=dynamics_headline.lines(outdir))
     with open(os.path.join(outdir, "report.md"), "w") as fh:
         fh.write(text)
     return results
@@ -124,6 +126,9 @@ def add_arguments(p):
                    help="--dynamics: the cells g = 0.01, 0.02, 0.05 × n_max = 4, 8 with the realizations that bring "
                         "the |n|^2 = 1 ratio to a total error of 0.03, sized from the errors of the map MAP_CSV "
                         "(a dynamics_map.csv)")
+    p.add_argument("--headline", action="store_true",
+                   help="rewrite only the dynamics block of DIR/report.md's headline from the maps in DIR/dynamics/ "
+                        "(no run; the block a report build writes)")
     p.add_argument("--cached-only", action="store_true",
                    help="--dynamics: write the page from the cached cells only (the others are listed as missing)")
     return p
@@ -154,6 +159,14 @@ def run(args, argv=()) -> int:
             output_directory("--out", args.out)  # before any work, not after it
         except ValueError as e:
             return _fail(e)
+    if getattr(args, "headline", False):
+        md = os.path.join(args.out, "report.md")
+        try:
+            changed = dynamics_headline.refresh(md, args.out)
+        except ValueError as e:
+            return _fail(e)
+        sys.stderr.write(f"{md}: dynamics headline {'rewritten' if changed else 'unchanged'}\n")
+        return 0
     if args.scaling:
         from . import scaling
         return scaling.run(args, argv)

@@ -547,11 +547,13 @@ def _dt_bias_section(results):
 
 
 # ------------------------------------------------------------------------------------------
-def report_text(results, names, missing_names, runs_table, args, wall):
+def report_text(results, names, missing_names, runs_table, args, wall, dynamics_block=()):
     """report.md for the analysed results (one GResult per g), the theories `names` compared at
     every g, the theories missing somewhere (name -> why), the rows of runs.csv, the command-line
-    arguments and the report's wall time in seconds."""
+    arguments, the report's wall time in seconds and the headline's dynamics block (lines,
+    `validation.report.dynamics_headline.lines`; none without dynamics maps)."""
     lines = (_preamble(results, names, missing_names, runs_table, args, wall) + _headline(results, names)
+             + (list(dynamics_block) + [""] if dynamics_block else [])
              + _statics_section(results, names) + _correlation_section(results) + _dynamics_section(results)
              + _quasilinear_section(results) + _largest_scale_section(results)
              + _fit_parameter_section(results, names) + _accuracy_section(results, names)

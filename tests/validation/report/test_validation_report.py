@@ -17,6 +17,7 @@ import importlib
 import math
 import os
 import re
+import shutil
 import subprocess
 import sys
 
@@ -372,6 +373,27 @@ def test_cached_rerun_runs_nothing_and_is_identical(tiny_report, monkeypatch):
         if nm == "report.md":  # only the generation line (date, wall time) may differ
             txt, new = ("\n".join(x.splitlines()[3:]) for x in (txt, new))
         assert new == txt, nm
+
+
+def test_report_build_writes_the_dynamics_block_that_headline_rewrites(tiny_report, tmp_path, monkeypatch):
+    """With a dynamics map in DIR/dynamics/, a (cached) build's report.md carries the headline block, and
+    it is the block `--headline` writes into the report built without it: one generator."""
+    from validation.report import dynamics_headline as DH
+    d = tmp_path / "rep"
+    shutil.copytree(tiny_report, d)
+    (d / "dynamics").mkdir()
+    (d / "dynamics" / "dynamics_map.csv").write_text(
+        "g,nmax,n2,ratio,ratio_err,beta,beta_err,realizations\n0.5,4,1,0.9,0.01,1,0.01,10\n0.5,4,4,0.8,0.01,1,0.01,10\n")
+    plain = (d / "report.md").read_text()
+    assert DH.BEGIN not in plain
+    monkeypatch.setattr(RR, "_drive_langevin", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran")))
+    monkeypatch.setattr(RR, "_drive_hmc", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran")))
+    REP.build_report(str(d), TINY_G, 4, tiny=True, workers=1, progress=False, argv=["--tiny"])
+    built = (d / "report.md").read_text()
+    assert DH.BEGIN in built and "at g = 0.5 (0.900 ± 0.010)" in built
+    (d / "plain.md").write_text(plain)
+    assert DH.refresh(d / "plain.md", d)
+    assert "\n".join((d / "plain.md").read_text().splitlines()[3:]) == "\n".join(built.splitlines()[3:])
 
 
 @pytest.mark.slow
