@@ -38,7 +38,7 @@ from validation.strategies import run_langevin  # noqa: E402
 from validation.engine import ensemble  # noqa: E402
 from validation.engine.integrators import ETD, pow2_below  # noqa: E402
 from validation.engine.lattice import CompactLattice  # noqa: E402
-from validation.multilevel import (control_rows, estimate_levels, level_rows, level_specs,  # noqa: E402
+from validation.multilevel import (control_rows, estimate_levels, level_rows, level_specs, rows_normalise,  # noqa: E402
                                    simulate_levels)
 
 WINDOW = (0.0, 2.0)
@@ -66,7 +66,8 @@ def method(g, nmax, dt, L, control, a, costs):
     if control:
         rows, lags, norm = [control_rows(d) for d in datas], np.arange(datas[0]["ctl_Ph"].shape[1]) * base.dt * base.control_every, True
     else:
-        rows, lags, norm = [level_rows(lat, d) for d in datas], datas[0]["lag_samples"] * base.dt * base.sample_every, False
+        rows, lags, norm = ([level_rows(lat, d) for d in datas], datas[0]["lag_samples"] * base.dt * base.sample_every,
+                            all(rows_normalise(d) for d in datas))
     if L == 1:  # one level: estimate_levels needs two; the level's own values are those of either
         rows = rows * 2
     e = estimate_levels(np.stack(rows, axis=1), lags, WINDOW, normalise=norm)["ratio"]

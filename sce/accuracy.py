@@ -278,10 +278,7 @@ def measured_dynamics(g, nmax, lattice="box", data=None) -> dict:
     elif lattice != "box":
         out["reason"] = "disk lattice: the dynamics map runs the box lattice"
     elif rows is None:
-        have = sorted(data.cells)
-        out["reason"] = ("the dynamics map has no cell at this (g, n_max); measured: "
-                         + (", ".join(f"n_max = {int(n)}: g = " + ", ".join(f"{gg:g}" for nn, gg in have if nn == n)
-                                      for n in sorted({n for n, _ in have})) or "none"))
+        out["reason"] = "the dynamics map has no cell at this (g, n_max); its cells: " + _cells_text(data.cells)
     if out["reason"] is not None:
         out["text"] = [f"Γ_dyn/Γ_stat: not measured ({out['reason']})"]
         return out
@@ -298,6 +295,22 @@ def measured_dynamics(g, nmax, lattice="box", data=None) -> dict:
     text.append(f"  verdict: {out['verdict']}")
     out["text"] = text
     return out
+
+
+def _cells_text(cells) -> str:
+    """The map's cells in brief: n_max values with the same couplings together, a long list of g as
+    its range and count ("n_max = 4, 8: g = 0.001 … 5 (11 values); n_max = 16: g = 0.001, 0.01")."""
+    by = {}
+    for nm, g in sorted(cells):
+        by.setdefault(nm, []).append(g)
+    groups = {}
+    for nm, gs in by.items():
+        groups.setdefault(tuple(gs), []).append(nm)
+    parts = []
+    for gs, nms in groups.items():
+        gtxt = ", ".join(f"{g:g}" for g in gs) if len(gs) <= 5 else f"{gs[0]:g} … {gs[-1]:g} ({len(gs)} values)"
+        parts.append("n_max = " + ", ".join(f"{int(n)}" for n in nms) + f": g = {gtxt}")
+    return "; ".join(parts) or "none"
 
 
 def dynamics_summary(rows, nmax) -> dict:

@@ -234,6 +234,7 @@ def test_commands_write_nothing(installed, long):
 NUMERICS_SECTIONS = [
     "FFT normalisation", "Exact dealiasing", "Noise", "rfft layout weights", "Shells and classes",
     "Lattice sums", "Screened solve tolerance", "Time-step bias", "Coupled time-step levels", "Control variate for the slowest modes",
+    "C(t): ratio of means",
     "Gradient flow and equilibrium", "Continuous equation", "Memory", "Measured costs and variances",
 ]
 

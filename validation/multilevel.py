@@ -41,7 +41,7 @@ from .engine.lattice import CompactLattice
 from .engine.measure import fit_gamma, jackknife
 from .initial import initial_states
 
-__all__ = ["simulate_levels", "estimate_levels", "level_specs", "level_rows", "control_rows", "LevelSpec", "LevelEstimate", "MultilevelResult"]
+__all__ = ["simulate_levels", "estimate_levels", "level_specs", "level_rows", "rows_normalise", "control_rows", "LevelSpec", "LevelEstimate", "MultilevelResult"]
 
 #: the scalar quantities per |n|^2 class, then C(t) per class
 SCALARS = ("variance", "gamma_static", "gamma_dynamic", "ratio")
@@ -135,7 +135,8 @@ class MultilevelResult:
     estimates: dict
     control: dict | None = None
     #: the per-realization rows the estimates were made from: {"levels": (R, L, 1 + nlags, K)
-    #: (`level_rows`), and with a control variate "control" (R, L, 2 + nlags, 1) (`control_rows`) and
+    #: (`level_rows`), "normalise" (bool: those rows are pair means, normalised after the realization
+    #: means), and with a control variate "control" (R, L, 2 + nlags, 1) (`control_rows`) and
     #: "control_lags"}, for estimators of one's own through `estimate_levels`' jackknife
     rows: dict | None = None
 
@@ -203,8 +204,10 @@ def simulate_levels(g, nmax, *, levels=2, initial=None, executor=None, workers=1
         datas.append(data)
     results = tuple(LANGEVIN.reduce(s, d, (lo, hi)) for s, d in zip(specs, datas))
     lat = CompactLattice(base.nmax)
-    rows = dict(levels=np.stack([level_rows(lat, d) for d in datas], axis=1))
-    est = estimate_levels(rows["levels"], results[-1].lags, (lo, hi))
+    norm = all(rows_normalise(d) for d in datas)
+    rows = dict(levels=np.stack([level_rows(lat, d) if norm else level_rows(lat, {k: v for k, v in d.items() if k != "P_class"})
+                                 for d in datas], axis=1), normalise=norm)
+    est = estimate_levels(rows["levels"], results[-1].lags, (lo, hi), normalise=norm)
     control = None
     if base.control_class:
         rows.update(control=np.stack([control_rows(d) for d in datas], axis=1), control_lags=control_lags(base, datas[0]))
@@ -214,8 +217,20 @@ def simulate_levels(g, nmax, *, levels=2, initial=None, executor=None, workers=1
 
 def level_rows(lat, data) -> np.ndarray:
     """One level's per-realization rows for `estimate_levels`, (R, 1 + nlags, K): the class
-    variances, then C(t) per class, from the engine's per-realization arrays (`validation.api`)."""
+    variances, then per class the unnormalised pair means P(t) of the engine's per-realization
+    arrays (`validation.engine.trackers.Correlator`), for ``normalise=True`` (C = P/v after the
+    realization means: a ratio of means, unbiased). Arrays of older runs without P_class give each
+    realization's normalised C(t) instead (``normalise=False``; biased by ≈ +0.8/(Γ T) in Γ_dyn,
+    docs/numerics.md, "C(t): ratio of means"): `rows_normalise` says which."""
+    if "P_class" in data:
+        P = np.asarray(data["P_class"], float)
+        return np.concatenate([P[:, :1, :], P], axis=1)
     return np.concatenate([(data["var"] @ lat.class_matrix.T)[:, None, :], data["C_class"]], axis=1)
+
+
+def rows_normalise(data) -> bool:
+    """Whether `level_rows` of these arrays are unnormalised pair means (normalise=True)."""
+    return "P_class" in data
 
 
 def control_rows(data) -> np.ndarray:

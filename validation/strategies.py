@@ -78,7 +78,7 @@ def _load_batch(checkpoint, b, spec, offset) -> dict | None:
         return None
     if str(z["spec_hash"]) != spec_hash(spec) or int(z["offset"]) != offset:
         raise ValueError(f"checkpoint {path} was written with different parameters; remove it")
-    d = {k: z[k] for k in ("var", "C_class", "C_shell", "C_mode_sum", "lag_samples") + LANGEVIN.CONTROL_KEYS
+    d = {k: z[k] for k in ("var", "C_class", "C_shell", "P_class", "C_mode_sum", "lag_samples") + LANGEVIN.CONTROL_KEYS
          if k in z}
     if resumed(checkpoint):
         log_line(f"resuming from {checkpoint}: batch {b} ({spec.realizations} realizations) done")

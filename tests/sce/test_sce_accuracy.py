@@ -306,7 +306,7 @@ def test_measured_dynamics_text_and_verdict_from_synthetic_cells():
                __import__("sce.accuracy", fromlist=["x"]).accuracy_lines(measured_accuracy(0.01, 4, data=data)))
 
 
-@pytest.mark.parametrize("g, nmax, lattice, word", [(0.01, 8, "box", "no cell at this (g, n_max); measured: n_max = 4: g = 0.01"),
+@pytest.mark.parametrize("g, nmax, lattice, word", [(0.01, 8, "box", "no cell at this (g, n_max); its cells: n_max = 4: g = 0.01"),
                                                     (0.02, 4, "box", "no cell"),
                                                     (0.01, math.inf, "box", "n_max = ∞"),
                                                     (0.01, 4, "disk", "disk lattice"),

@@ -87,16 +87,19 @@ def test_extrapolation_removes_the_euler_bias_of_the_linear_model():
     v = m.estimates["variance"]
     zv = (v.extrapolated - 1 / (2 * lam)) / v.extrapolated_err
     assert np.all(np.abs(zv[sel]) < 4), zv[sel]
-    # C(t) of |n|^2 = 1, 2 over t <= 1/λ (Richardson leaves O(λ^3 dt^2 t), far below the errors)
+    # C(t) over t <= 1/λ (Richardson leaves O(λ^3 dt^2 t), far below the errors): within errors of the
+    # exact e^{−λt} at |n|^2 = 1, 2 and at the biased classes |n|^2 = 4, 5, where the coarse level's
+    # C(t) (Euler: e^{−λt(1 + λdt/2)}) is not
     C = m.estimates["C"]
-    for j in np.flatnonzero((m.labels >= 1) & (m.labels <= 2)):
+    for j in np.flatnonzero(((m.labels >= 1) & (m.labels <= 2)) | sel):
         t = m.lags
         w = (t > 0) & (t <= 1.0 / lam[j])
         exact = np.exp(-lam[j] * t[w])
         z = (C.extrapolated[w, j] - exact) / C.extrapolated_err[w, j]
         assert np.all(np.abs(z) < 4), z
-        zc = (C.levels[0][w, j] - exact) / C.levels_err[0][w, j]
-        assert np.max(np.abs(zc)) > np.max(np.abs(z))
+        if sel[j]:
+            zc = (C.levels[0][w, j] - exact) / C.levels_err[0][w, j]
+            assert np.max(np.abs(zc)) > 4, zc   # the bound the extrapolation meets
     # the order Euler's bias has: 1, from the third level
     o = gs.order[sel]
     assert np.all(np.abs(o - 1.0) < np.maximum(4 * gs.order_err[sel], 0.05)), (o, gs.order_err[sel])

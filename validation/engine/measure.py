@@ -267,19 +267,43 @@ def static_statistics(var_real, matrix):
     return vm, se, 1.0 / (2.0 * vm), (se / vm) / (2.0 * vm)  # not se/(2 vm²): vm² under/overflows first
 
 
-def summarize(lattice, var_real, C_class_real, C_shell_real, lag_t, dts, fit_window=(0.0, 2.0)):
+def summarize(lattice, var_real, C_class_real, C_shell_real, lag_t, dts, fit_window=(0.0, 2.0), P_class_real=None):
     """Per-shell and per-class statics and dynamics from per-realization arrays.
 
     var_real (R, nmodes) time-averaged |xi_n|^2; C_*_real (R, nlags, K) normalised correlations.
+    P_class_real (R, nlags, K_class), when given: the unnormalised class-mean pair means; then C(t)
+    is a ratio of realization means, C_K = Σ_r P_K(t) / Σ_r P_K(0) per class and per shell the
+    mode-weighted mean of its classes' C_K (every mode of a class is alike, so this is the per-mode
+    normalisation done after the realization average). Without it (arrays of older runs) the
+    realization mean of each realization's normalised C(t), biased by ≈ +0.8/(Γ T) in Γ_dyn for a run
+    of duration T (docs/numerics.md, "C(t): ratio of means").
     Returns {"shell": Statistics, "class": Statistics}.
     """
     R = var_real.shape[0]
     out = {}
+    if P_class_real is not None:
+        P = np.asarray(P_class_real, float)
+        # shell-of-class weights: each class lies in one shell (round|n| is a function of |n|^2)
+        cm, sm = (getattr(m, "sparse", m) for m in (lattice.class_matrix, lattice.shell_matrix))
+        shell_of_class = np.asarray((sm @ (abs(cm) > 0).T.astype(float)).todense() if hasattr(sm, "todense")
+                                    else sm @ (np.abs(cm) > 0).T.astype(float))
     for name, labels, mat, Creal in (("shell", lattice.shells, lattice.shell_matrix, C_shell_real),
                                      ("class", lattice.classes, lattice.class_matrix, C_class_real)):
         vm, se, gs, gse = static_statistics(var_real, mat)
-        gd, gde = jackknife(Creal, lambda c: fit_gamma(lag_t, c, gs, fit_window))
-        gi, gie = jackknife(Creal, lambda c: initial_rate(dts, c))
-        Ce = (Creal.std(0, ddof=1) / np.sqrt(R)) if R > 1 else np.full_like(Creal[0], np.nan)
-        out[name] = Statistics(labels, vm, se, gs, gse, gd, gde, gi, gie, Creal.mean(0), Ce)
+        if P_class_real is None:
+            gd, gde = jackknife(Creal, lambda c: fit_gamma(lag_t, c, gs, fit_window))
+            gi, gie = jackknife(Creal, lambda c: initial_rate(dts, c))
+            Cm, Ce = Creal.mean(0), (Creal.std(0, ddof=1) / np.sqrt(R)) if R > 1 else np.full_like(Creal[0], np.nan)
+        else:
+            M = shell_of_class if name == "shell" else None
+
+            def C_of(m, M=M):  # m: realization means of P (…, nlags, K_class)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    c = m / m[..., :1, :]
+                return c if M is None else c @ M.T
+
+            gd, gde = jackknife(P, lambda m: fit_gamma(lag_t, C_of(m), gs, fit_window))
+            gi, gie = jackknife(P, lambda m: initial_rate(dts, C_of(m)))
+            Cm, Ce = jackknife(P, C_of)
+        out[name] = Statistics(labels, vm, se, gs, gse, gd, gde, gi, gie, Cm, Ce)
     return out

@@ -88,7 +88,9 @@ class Correlator(Tracker):
     its lag-0 mean is the variance ⟨|ξ_n|²⟩ (the zero mode excluded: 0)."""
 
     name = "correlator"
-    per_realization = ("var", "C_class", "C_shell")
+    # P_class: the unnormalised class-mean pair means, so that C(t) is a ratio of realization means
+    # (per-realization normalisation biases Γ_dyn by ≈ +0.8/(Γ T): docs/numerics.md, "C(t): ratio of means")
+    per_realization = ("var", "C_class", "C_shell", "P_class")
     summed = ("C_mode_sum",)
     shared = ("lag_samples",)
 
@@ -128,7 +130,7 @@ class Correlator(Tracker):
         var = c0.copy()
         var[:, 0] = 0.0
         return dict(var=var, C_class=cn @ lat.class_matrix.T, C_shell=cn @ lat.shell_matrix.T,
-                    C_mode_sum=cn.sum(0), lag_samples=mt.lags()[ok])
+                    P_class=np.moveaxis(acc, 1, 0) @ lat.class_matrix.T, C_mode_sum=cn.sum(0), lag_samples=mt.lags()[ok])
 
     def reduce(self, spec, data, fit_window):
         """dict(lags, shell, n2class (`validation.engine.measure.Statistics`), mode_variance,
@@ -137,7 +139,7 @@ class Correlator(Tracker):
         var = data["var"]
         dts = spec.dt * spec.sample_every
         lags = data["lag_samples"] * dts
-        st = summarize(lat, var, data["C_class"], data["C_shell"], lags, dts, tuple(fit_window))
+        st = summarize(lat, var, data["C_class"], data["C_shell"], lags, dts, tuple(fit_window), P_class_real=data.get("P_class"))
         R = var.shape[0]
         mv = var.mean(0).reshape(lat.shape)
         mve = (var.std(0, ddof=1) / np.sqrt(R)).reshape(lat.shape) if R > 1 else np.full(lat.shape, np.nan)

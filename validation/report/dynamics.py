@@ -191,7 +191,8 @@ def analyse_cell(cell, data, windows=WINDOWS) -> list:
     windows = tuple(sorted(set(float(w) for w in windows) | {MAIN_WINDOW}))
     labels = np.asarray(data["labels"])
     gs, gse = np.asarray(data["hmc_gamma"], float), np.asarray(data["hmc_gamma_err"], float)
-    est = class_estimates(data["Z"], data["lags"], gs, windows=windows)
+    # Z of cells run before the engine kept P_class: each realization's normalised C(t) (Z_normalise absent)
+    est = class_estimates(data["Z"], data["lags"], gs, normalise=bool(data.get("Z_normalise", False)), windows=windows)
     ctl = {1: class_estimates(data["Zc"], data["control_lags"], gs[:1], normalise=True, windows=windows)}
     est = combine(est, labels, ctl)
     rel = gse / gs

@@ -216,7 +216,7 @@ def run_cell(cell: Cell, cache_dir, executor=None, progress=False) -> str:
                         control_rate=cell.spec()["control_rate"], executor=executor, progress=progress,
                         checkpoint=os.path.join(cache_dir, key + ".levels.ckpt"))
     t2 = _time.perf_counter()
-    save_arrays(npz, dict(Z=m.rows["levels"], Zc=m.rows["control"], lags=m.lags, control_lags=m.rows["control_lags"],
+    save_arrays(npz, dict(Z=m.rows["levels"], Z_normalise=np.array(bool(m.rows["normalise"])), Zc=m.rows["control"], lags=m.lags, control_lags=m.rows["control_lags"],
                           dts=np.array(m.dts), labels=m.labels, hmc_gamma=hmc.n2class.gamma_static,
                           hmc_gamma_err=hmc.n2class.gamma_static_err, hmc_labels=hmc.n2class.labels,
                           hmc_seconds=t1 - t0, levels_seconds=t2 - t1))

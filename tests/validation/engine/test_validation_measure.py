@@ -86,3 +86,35 @@ def test_nonlinear_statics_differ_from_linear():
     r = simulate(0.1, 4, time=2, realizations=4, seed=3)
     assert r.shell.gamma_static[0] > 5 * 0.1
     assert np.all(np.isfinite(r.shell.gamma_static_err))
+
+
+def test_short_runs_ratio_of_means_against_the_exact_linear_model():
+    """The exact OU dynamics (linear model, Γ = g|n|⁴, equilibrium start) over T = 4.2/Γ_1: C(t) as a
+    ratio of realization means (P_class) gives Γ_dyn of |n|² = 1 and 2 within 3.5σ of the exact
+    rates, a shell's C the mode-weighted mean of its classes'; each realization's own normalised C(t) (the estimator without P_class),
+    from the same data, overestimates Γ_dyn at |n|² = 1 by ≈ 0.8/(Γ T) ≈ 19 %, far beyond its error."""
+    from validation import build_spec
+    from validation.engine.lattice import CompactLattice
+    from validation.engine.measure import summarize
+    from validation.strategies import run_langevin
+
+    spec = build_spec(1.0, 2, linear=True, time=4.2, burn_in=0.0, realizations=800, seed=3, dt=1 / 64, max_lag=3.0)
+    d = run_langevin(spec)
+    lat = CompactLattice(2)
+    dts = spec.dt * spec.sample_every
+    lags = d["lag_samples"] * dts
+    new = summarize(lat, d["var"], d["C_class"], d["C_shell"], lags, dts, (0.0, 2.0), P_class_real=d["P_class"])
+    old = summarize(lat, d["var"], d["C_class"], d["C_shell"], lags, dts, (0.0, 2.0))
+    c, exact = new["class"], np.array([1.0, 4.0])
+    z = (c.gamma_dynamic[:2] - exact) / c.gamma_dynamic_err[:2]
+    assert np.all(np.abs(z) < 3.5), z
+    # shell 1 (round|n| = 1) holds the classes |n|^2 = 1 and 2, four modes each over the full plane
+    sh = new["shell"]
+    assert sh.labels[0] == 1 and list(c.labels[:2]) == [1, 2]
+    np.testing.assert_allclose(sh.C[:, 0], 0.5 * (c.C[:, 0] + c.C[:, 1]), rtol=1e-12)
+    # C(0) = 1 and C within errors of e^{−Γt} at the lags of the window
+    m = lags <= 2.0
+    zc = (c.C[m, 0] - np.exp(-lags[m])) / np.where(c.C_err[m, 0] > 0, c.C_err[m, 0], 1.0)
+    assert c.C[0, 0] == 1.0 and np.all(np.abs(zc) < 4), zc
+    o = old["class"]
+    assert (o.gamma_dynamic[0] - 1.0) > 0.1 and (o.gamma_dynamic[0] - 1.0) > 3 * o.gamma_dynamic_err[0]

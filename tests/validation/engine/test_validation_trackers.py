@@ -109,7 +109,7 @@ def test_segments_cut_anywhere_give_the_same_tracker_states():
 def test_combine_concatenates_sums_and_shares():
     t = TR.TRACKERS["correlator"]
     parts = [dict(var=np.full((2, 3), float(i)), C_class=np.full((2, 4, 1), float(i)), C_shell=np.zeros((2, 4, 1)),
-                  C_mode_sum=np.full(3, i + 0.5), lag_samples=np.arange(4) + 10 * i) for i in range(3)]
+                  P_class=np.full((2, 4, 1), 2.0 * i), C_mode_sum=np.full(3, i + 0.5), lag_samples=np.arange(4) + 10 * i) for i in range(3)]
     out = TR.combine([t, TR.TRACKERS["control"]], parts)
     assert set(out) == set(t.keys)  # the control variate's arrays are absent: not combined
     np.testing.assert_array_equal(out["var"][:, 0], [0, 0, 1, 1, 2, 2])

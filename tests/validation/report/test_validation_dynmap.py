@@ -69,7 +69,7 @@ def test_linear_model_one_exponential_within_errors_and_extrapolated_statics():
     g, n, dt = 1.0, 2, 1.0 / 64
     m = simulate_levels(g, n, levels=2, dt=dt, integrator="euler", linear=True, realizations=16, seed=5, time=16.0)
     lam = g * m.labels.astype(float) ** 2
-    est = D.class_estimates(m.rows["levels"], m.lags, lam)
+    est = D.class_estimates(m.rows["levels"], m.lags, lam, normalise=m.rows["normalise"])
     ok = lam * dt < 0.3   # classes whose window holds enough lags
     for nm, want in (("gamma_run", lam), ("gamma_dyn_2", lam)):
         d = est[nm]
