@@ -153,6 +153,8 @@ class Langevin:
             linear=spec.linear, operator=spec.operator, sample_every=spec.sample_every,
             fit_window=tuple(float(x) for x in fit_window), wall_seconds=elapsed, elapsed_seconds=elapsed,
             extra=dict(chunk_step_seconds=data["step_seconds"],
+                       # how C(t) was formed (docs/numerics.md, "C(t): ratio of means"); data of older runs lack P_class
+                       C_estimator="ratio of means" if "P_class" in data else "per-realization normalised",
                        **({} if spec.backend == "numpy" else {"backend": spec.backend})),
             version=sce.__version__, lags=cor["lags"], shell=cor["shell"], n2class=cor["n2class"],
             mode=ModeStatistics(cor["mode_variance"], cor["mode_variance_err"], cor["mode_C"]),

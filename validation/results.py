@@ -77,6 +77,7 @@ class SimulationResult(RunParameters):
             "linear": self.linear, "operator": self.operator, "fit_window": list(self.fit_window),
             "wall_seconds": self.wall_seconds, "version": self.version,
             **({"backend": self.extra["backend"]} if "backend" in self.extra else {}),
+            **({"C_estimator": self.extra["C_estimator"]} if "C_estimator" in self.extra else {}),
             "shells": rows("n", self.shell), "classes": rows("n2", self.n2class),
             **({} if self.control is None else {"control": self.control.summary()})})
 

@@ -223,7 +223,9 @@ def test_report_cache_entry_loads(sim, tmp_path):
     from validation.engine.runner import save_arrays
 
     save_arrays(str(tmp_path / "key.npz"), sim.to_record())
-    _assert_same(dataclasses.replace(sim, extra={}), validation.load(str(tmp_path / "key.npz")))
+    kept = {k: v for k, v in sim.extra.items() if k not in type(sim)._TIMINGS}   # the timings are not saved
+    assert kept == {"C_estimator": "ratio of means"}
+    _assert_same(dataclasses.replace(sim, extra=kept), validation.load(str(tmp_path / "key.npz")))
 
 
 def test_describe_names_every_record_entry(sim_control, smp):

@@ -42,7 +42,10 @@ def _preamble(results, names, missing_names, runs_table, args, wall):
            "(stored n_y > 0 modes weighted 2, n_y = 0 modes 1); Γ_stat = 1/(2·mean over the shell of "
            "⟨|ξ_n|²⟩) (eq:Gamma static), compared with the harmonic mean of the theory's Γ_n over the same "
            "modes (like with like). Dynamics per exact |n|² class (a shell mixes different Γ and its C(t) is "
-           "a sum of exponentials): each mode's C(t) normalised by its own variance, then averaged; "
+           "a sum of exponentials): C(t) per class from the modes' pair means, normalised after the realization "
+           "average (a ratio of means) where the runs keep the pair means, else each mode's C(t) normalised "
+           "by its own variance in each realization and then averaged, which overestimates Γ_dyn by "
+           "≈ 0.8/(Γ T) for a run of duration T (docs/numerics.md, \"C(t): ratio of means\"); "
            f"Γ_dyn = −slope of ln C over t ∈ [{FIT_WINDOW[0]:g}, {FIT_WINDOW[1]:g}]/Γ_stat (uniform in t). "
            "Errors are standard errors over independent realizations (jackknife for fitted rates); ratios "
            "of two measured quantities propagate both errors as if independent (conservative).", ""]
