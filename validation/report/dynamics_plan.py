@@ -25,7 +25,7 @@ from . import cache as RR
 from .plan import MS_PER_UNIT, gamma_1
 
 __all__ = ["FULL_G", "QUICK_G", "NMAX", "NMAX_LARGE", "NMAX_LARGE_G", "LARGEST_G", "LARGEST_TARGET", "step_constant",
-           "Cell", "plan", "refine", "largest_plan", "cell_key", "cell_cost", "run_cell", "load_cell", "cached"]
+           "Cell", "plan", "refine", "largest_plan", "cell_key", "cell_cost", "run_cell", "load_cell", "cached", "cached_alternative"]
 
 FULL_G = (0.001, 0.003, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
 QUICK_G = (0.05, 1.0)
@@ -193,6 +193,34 @@ def cached(cache_dir, cell) -> bool:
     """Whether the cell's result is in the cache, intact (`cache.cached_entry`: a damaged entry is
     reported in one line, removed and recomputed)."""
     return RR.cached_entry(cache_dir, cell_key(cell))
+
+
+def cached_alternative(cache_dir, cell) -> Cell | None:
+    """Another intact cached cell of the same (g, n_max) and seed as `cell` (e.g. the one a refinement
+    plan replaces), the one with the most realizations; None if there is none. What ``--cached-only``
+    shows while a planned cell is not yet run."""
+    import glob
+
+    from ..engine.runner import read_checked
+
+    names = {f.name for f in __import__("dataclasses").fields(Cell)}
+    best = None
+    for js in sorted(glob.glob(os.path.join(cache_dir, "*.json"))):
+        try:
+            d = json.loads(read_checked(js))
+        except (OSError, ValueError):
+            continue
+        if d.get("kind") != "dynamics-map" or d.get("cache_version") != VERSION:
+            continue
+        try:
+            c = Cell(**{k: d[k] for k in names})
+        except (KeyError, TypeError):
+            continue
+        if (c.g, c.nmax, c.seed) != (cell.g, cell.nmax, cell.seed) or c == cell or cell_key(c) != d.get("key"):
+            continue
+        if cached(cache_dir, c) and (best is None or c.realizations > best.realizations):
+            best = c
+    return best
 
 
 def run_cell(cell: Cell, cache_dir, executor=None, progress=False) -> str:

@@ -263,3 +263,21 @@ def test_workers_run_the_cells_and_give_the_same_map(tmp_path, monkeypatch):
         maps.append((out / "dynamics_map.csv").read_bytes())
     assert seen == ["InlineExecutor", "ProcessPoolExecutor"], seen
     assert maps[0] == maps[1] and len(maps[0].splitlines()) > 2
+
+
+def test_cached_only_shows_the_cached_cell_a_refinement_replaces(tmp_path, capsys):
+    """--cached-only with a plan whose cell is not yet run: the page shows the cached cell of the
+    same (g, n_max, seed) it replaces (its numbers, to the CSV's digits) and lists the planned one as
+    missing with what is shown instead; a cell with no cached alternative stays missing."""
+    out = tmp_path / "o"
+    assert main(["--dynamics", "--tiny", "--g", "1", "--nmax", "4", "--out", str(out), "--no-progress"]) == 0
+    first = (out / "dynamics_map.csv").read_text()
+    (c,) = DP.plan([1.0], [4], tiny=True)
+    bigger = DP.Cell(**dict(c.__dict__, realizations=c.realizations + 2))
+    assert DP.cached_alternative(str(out / "cache"), bigger) == c
+    assert DP.cached_alternative(str(out / "cache"), DP.Cell(**dict(c.__dict__, seed=c.seed + 1))) is None
+    D.build(str(out), [bigger], run_missing=False, progress=False)
+    assert (out / "dynamics_map.csv").read_text() == first
+    md = (out / "dynamics.md").read_text()
+    assert f"| 1 | 4 | {bigger.realizations}, {bigger.levels} |" in md
+    assert f"the cached cell R = {c.realizations}, L = {c.levels} |" in md
