@@ -12,13 +12,15 @@ The variances come from the cell's own realizations (a cell of the dynamics map'
 * control, one level: the finest level's controlled estimate alone (a single-dt run with the
   control variate);
 * the map's method: the controlled dt -> 0 extrapolation; its total error is the statistical part
-  (∝ 1/√R) ⊕ the extrapolation term |Q_0 − Q(h)| (does not fall with R).
+  (∝ 1/√R) ⊕ the extrapolation term |Q_0 − Q(h)| (does not fall with R). Where that term is above
+  the target, a last row projects the refinement's plan (`validation.report.dynamics_plan.refine`,
+  without its safety margin: more levels, the term halved per level) from the same variance.
 
 The per-step costs are timed in this run, on this machine (median of --repeats segments of 256
 steps of one chunk of each spec, divided by its realizations): the default step's spec and each
 coupled level's spec, with and without the control variate. CPU s = realizations needed x
-(steps per realization x seconds per step + the sampler's seconds per initial state, taken from
-the cell's record). The ratio column is each method's CPU s over the single-dt baseline's.
+(steps per realization x seconds per step + the sampler's seconds per initial state, one chain of
+the cell's trajectories timed here). The ratio column is each method's CPU s over the single-dt baseline's.
 
 usage: python benchmarks/bench_dynamics_cost.py [--g 0.01] [--nmax 8] [--target 0.03] [--repeats 3]
        [--map validation/reports/dynamics/largest/dynamics_map.csv]
@@ -36,7 +38,8 @@ sys.path.insert(0, ".")
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_multilevel import step_cost  # noqa: E402
 
-from validation import build_spec  # noqa: E402
+from validation import build_spec, sampling  # noqa: E402
+from validation.api import EQUILIBRIUM_BURN_IN  # noqa: E402
 from validation.api import control_rate_default  # noqa: E402
 from validation.multilevel import level_specs  # noqa: E402
 from validation.report import dynamics as D  # noqa: E402
@@ -77,7 +80,10 @@ def main(argv=None):
     s_ml, x_ml = ctl["stat"][0] / gs[0], abs(ctl["value"][0] - ctl["fine"][0]) / gs[0]
     v_plain, s_plain = single_level(data["Z"][..., :1], data["lags"], gs, False)
     v_ctl1, s_ctl1 = single_level(data["Zc"], data["control_lags"], gs, True)
-    hmc_per_state = data["hmc_seconds"] / R
+    # the sampler's seconds per initial state (one chain of the cell's trajectories), timed here too
+    t0 = time.perf_counter()
+    sampling.sample(c.g, c.nmax, chains=1, trajectories=c.trajectories, burn_in=EQUILIBRIUM_BURN_IN, seed=c.seed)
+    hmc_per_state = time.perf_counter() - t0
 
     # per-step costs, timed here: the default step (single dt) and the cell's coupled levels
     T, B = c.time, 4
@@ -113,6 +119,11 @@ def main(argv=None):
                      need * (t_ml + hmc_per_state)))
     else:
         rows.append((f"map: {c.levels} coupled levels + control", c.dt, t_ml, R * s_ml ** 2, f"{x_ml:.3g}", None, math.nan))
+        # the refinement's plan (`dynamics_plan.refine`: more levels halve the extrapolation term), projected
+        Rr, Lr = DP.refine(R, c.levels, math.hypot(s_ml, x_ml), tgt, s_ml, x_ml, safety=1.0)
+        t_r = per_real(level_specs(coarse, Lr))
+        rows.append((f"planned: {Lr} coupled levels + control", c.dt, t_r, R * s_ml ** 2,
+                     f"{x_ml / 2 ** (Lr - c.levels):.3g}", Rr, Rr * (t_r + hmc_per_state)))
 
     print(f"g = {c.g:g}, n_max = {c.nmax}: Γ_dyn/Γ_stat at |n|^2 = 1, window [0, 2]/Γ_stat, target total error {tgt:g}; "
           f"variances from the cached cell (R = {R}, L = {c.levels}, coarse dt = {c.dt:.4g}, T = {T:.3g}); "
@@ -125,11 +136,12 @@ def main(argv=None):
         print(f"{name:<40} {dt:10.4g} {t:8.3g} {var:9.3g} {x:>7} {need if need else '-':>9} {cpu:9.4g} "
               f"{cpu / base:7.3g}")
     if x_ml >= tgt:
-        print(f"the map's extrapolation term {x_ml:.3g} is not below the target at L = {c.levels}: "
-              f"more levels (validation.report.dynamics_plan.refine) plan {DP.refine(R, c.levels, math.hypot(s_ml, x_ml), tgt, s_ml, x_ml)}")
-    print(f"speed-up of the map's method over the single-dt plain run at equal error: {base / rows[-1][-1]:.3g}x")
-    print(f"the cell's own record: {data['levels_seconds'] + data['hmc_seconds']:.0f} s of compute for {R} realizations "
-          f"(model here: {R * (t_ml + hmc_per_state):.0f} s)")
+        print(f"the map's extrapolation term {x_ml:.3g} is not below the target at L = {c.levels}: the last row is "
+              "projected from this cell's variance with the extrapolation term halved per added level (first order)")
+    print(f"speed-up of the map's method over the single-dt plain run at equal error: {base / rows[-1][-1]:.3g}x; "
+          f"over the single-dt run with the control variate: {rows[1][-1] / rows[-1][-1]:.3g}x")
+    print(f"the cell's own record: {data['levels_seconds'] + data['hmc_seconds']:.0f} s of wall time for {R} realizations "
+          f"on its run's worker processes (model here: {R * (t_ml + hmc_per_state):.0f} core-s)")
     print(f"CPU time of this benchmark: {time.process_time():.1f} s")
 
 

@@ -329,9 +329,9 @@ def page(cells, rows_by_cell, missing, argv, wall, budget_s, measured=(0.0, 0.0)
          "`dynamics_map.csv`).", "",
          f"Wall time of this generation: {wall / 60:.1f} min (cached cells only redraw). Budget of the "
          f"plan: {budget_s / 3600:.2f} CPU-hours projected by the report's cost model "
-         f"(`validation.report.plan.MS_PER_UNIT`); the finished cells took {measured[0]:.0f} s of compute "
-         f"against {measured[1]:.0f} s projected for them (compute seconds summed over the cells' runs, on the "
-         "machine that made the page).", "",
+         f"(`validation.report.plan.MS_PER_UNIT`); the finished cells' runs took {measured[0]:.0f} s of wall time "
+         f"(summed over the cells, each run on its --workers processes, on the machine that made the page) "
+         f"against {measured[1]:.0f} core-s projected for them.", "",
          "Method: per cell, R HMC chains give the exact Γ_stat per |n|² class and each chain's final "
          "state starts one Langevin realization; the dynamics run at L coupled levels dt, dt/2, …, "
          "dt/2^(L−1) from one Brownian path (" + _levels_text(cells) + "; three or more check the observed "
