@@ -204,9 +204,8 @@ def simulate_levels(g, nmax, *, levels=2, initial=None, executor=None, workers=1
         datas.append(data)
     results = tuple(LANGEVIN.reduce(s, d, (lo, hi)) for s, d in zip(specs, datas))
     lat = CompactLattice(base.nmax)
-    norm = all(rows_normalise(d) for d in datas)
-    rows = dict(levels=np.stack([level_rows(lat, d) if norm else level_rows(lat, {k: v for k, v in d.items() if k != "P_class"})
-                                 for d in datas], axis=1), normalise=norm)
+    norm = rows_normalise(datas[0])   # the levels of one run come from one engine: all alike
+    rows = dict(levels=np.stack([level_rows(lat, d) for d in datas], axis=1), normalise=norm)
     est = estimate_levels(rows["levels"], results[-1].lags, (lo, hi), normalise=norm)
     control = None
     if base.control_class:

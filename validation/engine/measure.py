@@ -284,9 +284,7 @@ def summarize(lattice, var_real, C_class_real, C_shell_real, lag_t, dts, fit_win
     if P_class_real is not None:
         P = np.asarray(P_class_real, float)
         # shell-of-class weights: each class lies in one shell (round|n| is a function of |n|^2)
-        cm, sm = (getattr(m, "sparse", m) for m in (lattice.class_matrix, lattice.shell_matrix))
-        shell_of_class = np.asarray((sm @ (abs(cm) > 0).T.astype(float)).todense() if hasattr(sm, "todense")
-                                    else sm @ (np.abs(cm) > 0).T.astype(float))
+        shell_of_class = (lattice.shell_matrix.sparse @ (lattice.class_matrix.sparse != 0).T.astype(float)).toarray()
     for name, labels, mat, Creal in (("shell", lattice.shells, lattice.shell_matrix, C_shell_real),
                                      ("class", lattice.classes, lattice.class_matrix, C_class_real)):
         vm, se, gs, gse = static_statistics(var_real, mat)

@@ -11,7 +11,7 @@ import math
 import os
 import shutil
 import time as _time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
@@ -19,7 +19,7 @@ import sce
 
 from .. import sampling
 from ..api import EQUILIBRIUM_BURN_IN, build_spec, control_rate_default
-from ..engine.runner import load_arrays, save_arrays, write_checked
+from ..engine.runner import load_arrays, read_checked, save_arrays, write_checked
 from ..multilevel import simulate_levels
 from . import cache as RR
 from .plan import MS_PER_UNIT, gamma_1
@@ -201,9 +201,7 @@ def cached_alternative(cache_dir, cell) -> Cell | None:
     shows while a planned cell is not yet run."""
     import glob
 
-    from ..engine.runner import read_checked
-
-    names = {f.name for f in __import__("dataclasses").fields(Cell)}
+    names = {f.name for f in fields(Cell)}
     best = None
     for js in sorted(glob.glob(os.path.join(cache_dir, "*.json"))):
         try:
