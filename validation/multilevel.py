@@ -21,6 +21,11 @@ are nonlinear in the realization means, so the errors come from a jackknife over
 the whole pipeline (means -> fits -> extrapolation, `estimate_levels`). Because the levels share
 the noise, the level difference X(2h) - X(h) has a much smaller variance than for independent
 runs (var X(2h) + var X(h)): `LevelEstimate.variance_ratio` states the ratio per quantity.
+
+The control variate (`validation.engine.control`, of one class or of several) rides on each level's
+own noise: a companion driven by the combined increment w = Σ_j c_j w_j (Σ_j c_j² = 1) is still an
+exact AR(1) process of that level's step, so its closed-form E_y holds and every level's controlled
+estimate stays unbiased (`estimate_control`: one class at a time, each with its own lags).
 """
 from __future__ import annotations
 
@@ -126,7 +131,7 @@ def estimate_levels(Z, lags, window, normalise=False) -> dict:
 class MultilevelResult:
     """`simulate_levels`: the steps dts (coarsest first), one `SimulationResult` per level, the |n|^2
     class labels, the lag times, {quantity: LevelEstimate} per class (``estimates``) and, with a
-    control variate of class K, the same from its estimates (``control``, K a single class)."""
+    control variate, the same from its estimates (``control``, its classes on the last axis)."""
 
     dts: tuple
     results: tuple
@@ -165,8 +170,9 @@ def level_specs(base: SimulationSpec, L: int) -> list:
         f = 2**lvl
         d = dict(dataclasses.asdict(base), dt=base.dt / f, steps=base.steps * f, burn_in_steps=base.burn_in_steps * f,
                  sample_every=base.sample_every * f, noise_substeps=2 ** (L - 1 - lvl))
-        if base.control_class:
-            d.update(control_every=base.control_every * f)
+        if base.control_class:  # one class: an int; several: one spacing per class
+            d.update(control_every=(tuple(e * f for e in base.control_every)
+                                    if isinstance(base.control_every, tuple) else base.control_every * f))
         out.append(LevelSpec(**d))
     return out
 
@@ -210,7 +216,7 @@ def simulate_levels(g, nmax, *, levels=2, initial=None, executor=None, workers=1
     control = None
     if base.control_class:
         rows.update(control=np.stack([control_rows(d) for d in datas], axis=1), control_lags=control_lags(base, datas[0]))
-        control = estimate_levels(rows["control"], rows["control_lags"], (lo, hi), normalise=True)
+        control = estimate_control(rows["control"], rows["control_lags"], (lo, hi))
     return MultilevelResult(tuple(s.dt for s in specs), results, lat.classes, results[-1].lags, est, control, rows)
 
 
@@ -233,15 +239,56 @@ def rows_normalise(data) -> bool:
 
 
 def control_rows(data) -> np.ndarray:
-    """The same for the control variate's class (R, 2 + lags, 1): its variance, then its
-    unnormalised pair means (P_ξ − P_y + E_y)/(N − m) (`validation.engine.control`; normalise=True)."""
+    """The same for the control variate's classes (R, 2 + lags, classes): each class's variance, then
+    its unnormalised pair means (P_ξ − P_y + E_y)/(N − m) (`validation.engine.control`;
+    normalise=True); several classes are NaN beyond a class's own lags (`control_lags`)."""
     Q = (data["ctl_Ph"] - data["ctl_Py"] + data["ctl_Ey"]) / data["ctl_npairs"]
-    return np.concatenate([Q[:, :1], Q], axis=1)[..., None]
+    Q = Q[..., None] if Q.ndim == 2 else Q
+    return np.concatenate([Q[:, :1], Q], axis=1)
 
 
 def control_lags(spec, data) -> np.ndarray:
-    """The lag times of the control variate's series (spec of the coarsest level)."""
-    return np.arange(data["ctl_Ph"].shape[1]) * spec.dt * spec.control_every
+    """The lag times of the control variate's series (spec of the coarsest level): (lags,) for one
+    class, (lags, classes) for several, NaN beyond a class's own lags."""
+    npairs = np.asarray(data["ctl_npairs"], float)
+    if npairs.ndim == 1:
+        return np.arange(npairs.shape[0]) * spec.dt * spec.control_every
+    t = np.arange(npairs.shape[0])[:, None] * spec.dt * np.asarray(spec.control_every, float)[None, :]
+    return np.where(np.isfinite(npairs), t, np.nan)
+
+
+def control_classes(Zc, lags):
+    """(j, rows, lags) of each class of control rows Zc (R, L, 2 + lags, classes) and their lag times
+    (`control_lags`: (lags,) for one class, (lags, classes) NaN-padded for several), each class's
+    rows (R, L, 2 + its lags, 1) cut to its own lags."""
+    Zc, lags = np.asarray(Zc, float), np.asarray(lags, float)
+    if lags.ndim == 1:
+        yield 0, Zc, lags
+        return
+    for j in range(Zc.shape[-1]):
+        m = int(np.isfinite(lags[:, j]).sum())
+        yield j, Zc[:, :, :m + 1, j:j + 1], lags[:m, j]
+
+
+def estimate_control(Zc, lags, window) -> dict:
+    """{name: LevelEstimate} of the control variate's classes (`estimate_levels` with
+    normalise=True, one class at a time when several have their own lags); classes on the last
+    axis, C NaN-padded to the longest class's lags."""
+    parts = [estimate_levels(z, t, window, normalise=True) for _, z, t in control_classes(Zc, lags)]
+    if len(parts) == 1:
+        return parts[0]
+    nl = max(p["C"].levels.shape[-2] for p in parts)
+
+    def pad(a, name):
+        if name != "C":
+            return a
+        w = [(0, 0)] * a.ndim
+        w[-2] = (0, nl - a.shape[-2])
+        return np.pad(a, w, constant_values=np.nan)
+
+    return {name: LevelEstimate(*(np.concatenate([pad(getattr(p[name], f.name), name) for p in parts], axis=-1)
+                                  for f in dataclasses.fields(LevelEstimate)))
+            for name in parts[0]}
 
 
 def coupled_difference_ratio(est: LevelEstimate) -> float:

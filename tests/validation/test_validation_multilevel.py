@@ -178,3 +178,30 @@ def test_control_variate_through_the_levels_is_unbiased_for_the_linear_model():
     p = m.estimates["gamma_static"]
     j = list(m.labels).index(K)
     assert abs(p.extrapolated[j] - e.extrapolated[0]) < 4 * np.hypot(p.extrapolated_err[j], e.extrapolated_err[0])
+
+
+def test_control_variate_of_every_class_through_the_levels():
+    # several classes: each its own series spacing and lags; class K's estimates equal a run that
+    # controls K alone (the same companion, the same series), and every class is unbiased (linear:
+    # Γ_stat = g K^2 exactly at any dt) and agrees with the plain estimate
+    g, n = 0.5, 3
+    kw = dict(levels=2, linear=True, realizations=8, seed=4, time=4.0)
+    m = simulate_levels(g, n, control_class="all", **kw)
+    labels = list(m.labels)
+    e = m.control["gamma_static"]
+    assert e.extrapolated.shape == (len(labels),) and m.control["C"].extrapolated.shape[-1] == len(labels)
+    K = np.asarray(labels, float)
+    z = (e.levels - g * K**2) / e.levels_err
+    assert np.all(np.isfinite(z)) and np.max(np.abs(z)) < 4.5, z
+    assert abs(np.mean(z)) < 4 / np.sqrt(z.size)
+    p = m.estimates["gamma_static"]
+    d = (p.extrapolated - e.extrapolated) / np.hypot(p.extrapolated_err, e.extrapolated_err)
+    assert np.max(np.abs(d)) < 4.5, d
+    one = simulate_levels(g, n, control_class=2, **kw)
+    j = labels.index(2)
+    for q in ("gamma_static", "gamma_dynamic", "ratio"):
+        np.testing.assert_allclose(m.control[q].levels[:, j], one.control[q].levels[:, 0], rtol=1e-12)
+        np.testing.assert_allclose(m.control[q].extrapolated_err[j], one.control[q].extrapolated_err[0], rtol=1e-10)
+    nl = one.control["C"].extrapolated.shape[0]
+    np.testing.assert_allclose(m.control["C"].extrapolated[:nl, j], one.control["C"].extrapolated[:, 0], rtol=1e-12)
+    assert np.all(np.isnan(m.control["C"].extrapolated[nl:, j]))

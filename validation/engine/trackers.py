@@ -183,9 +183,6 @@ class Control(Tracker):
         hit = _LAYOUTS.get(spec)
         if hit is not None:
             return hit
-        if _several(spec) and int(getattr(spec, "noise_substeps", 1)) > 1:
-            raise ValueError("the coupled time-step levels measure the control variate of one class "
-                             "(control_class = K), not of several")
         amp = np.asarray(chunk.stepper.noise_amplitude, float).ravel()
         hit = CV.ClassLayout.build(chunk.lattice, _as_tuple(spec.control_class), _as_tuple(spec.control_rate),
                                    _as_tuple(spec.control_every), _as_tuple(spec.control_lags), amp, spec.dt)

@@ -6,7 +6,8 @@
 
 Per cell (g, n_max) of the plan (`validation.report.dynamics_plan`): exact equilibrium statics and
 initial states from HMC, the Langevin dynamics at coupled time-step levels dt, dt/2 (, dt/4) from
-one Brownian path (`validation.multilevel`), the control variate at |n|² = 1. Writes DIR/dynamics.md,
+one Brownian path (`validation.multilevel`), the control variate of every class (of |n|² = 1 in
+the cells made before, `dynamics_plan.Cell.control_all`). Writes DIR/dynamics.md,
 DIR/dynamics_map.csv and DIR/dynamics_ratio.png; caches each cell in DIR/cache/.
 
 Estimators (per |n|² class, `class_estimates`). From the per-realization rows of every level, a
@@ -43,6 +44,7 @@ from sce.accuracy import dynamic_verdict as verdict
 
 from ..engine.measure import fit_gamma, jackknife
 from ..engine.runner import make_executor
+from ..multilevel import control_classes
 from . import dynamics_plan as DP
 
 __all__ = ["WINDOWS", "DEPARTURE_K", "class_estimates", "pipeline_quantities", "departures", "cumulant_ratio",
@@ -193,7 +195,12 @@ def analyse_cell(cell, data, windows=WINDOWS) -> list:
     gs, gse = np.asarray(data["hmc_gamma"], float), np.asarray(data["hmc_gamma_err"], float)
     # Z of cells run before the engine kept P_class: each realization's normalised C(t) (Z_normalise absent)
     est = class_estimates(data["Z"], data["lags"], gs, normalise=bool(data.get("Z_normalise", False)), windows=windows)
-    ctl = {1: class_estimates(data["Zc"], data["control_lags"], gs[:1], normalise=True, windows=windows)}
+    # the controlled classes (cells made before control_all: |n|² = 1 alone, control_classes absent)
+    kc = np.atleast_1d(data.get("control_classes", 1))
+    ctl = {}
+    for j, z, t in control_classes(data["Zc"], data["control_lags"]):
+        i = int(np.searchsorted(labels, kc[j]))
+        ctl[int(kc[j])] = class_estimates(z, t, gs[i:i + 1], normalise=True, windows=windows)
     est = combine(est, labels, ctl)
     rel = gse / gs
     rows = []
@@ -321,6 +328,17 @@ def _levels_text(cells) -> str:
     return "L = " + "; ".join(parts)
 
 
+def _control_text(cells) -> str:
+    """Which classes the cells measure with the control variate, in words."""
+    every = [c for c in cells if c.control_all]
+    if len(every) == len(cells):
+        return "every |n|² class with the control variate (each companion at its screened-theory rate)"
+    if not every:
+        return "|n|² = 1 with the control variate"
+    return (f"the control variate of every |n|² class in {len(every)} of the {len(cells)} cells "
+            "(column controlled), of |n|² = 1 in the others")
+
+
 def page(cells, rows_by_cell, missing, argv, wall, budget_s, measured=(0.0, 0.0), shown=()) -> str:
     """dynamics.md: the verdicts per cell, the coverage, z, the table of |n|² = 1 and the missing cells."""
     L = ["# The dynamics map: is C(t) one exponential at every scale?", "",
@@ -336,7 +354,7 @@ def page(cells, rows_by_cell, missing, argv, wall, budget_s, measured=(0.0, 0.0)
          "state starts one Langevin realization; the dynamics run at L coupled levels dt, dt/2, …, "
          "dt/2^(L−1) from one Brownian path (" + _levels_text(cells) + "; three or more check the observed "
          "order), dt = C/Γ_nl with C = 0.4 (g <= 0.02), 0.2 (g <= 0.2), 0.1 (above), capped at 0.05/Γ_1; "
-         "|n|² = 1 with the control variate. Values are the dt → 0 extrapolation 2Q(h) − Q(2h) from the "
+         + _control_text(cells) + ". Values are the dt → 0 extrapolation 2Q(h) − Q(2h) from the "
          "two finest levels; errors are the jackknife over realizations ⊕ |extrapolated − finest level| "
          "⊕ the sampler's error of Γ_stat (the CSV's ratio_stat and ratio_extrap give the parts).", ""]
     L += ["## Verdict per cell", "", "| g | n_max | verdict | coverage goal |", "|---|---|---|---|"]

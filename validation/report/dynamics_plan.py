@@ -24,7 +24,7 @@ from ..multilevel import simulate_levels
 from . import cache as RR
 from .plan import MS_PER_UNIT, gamma_1
 
-__all__ = ["FULL_G", "QUICK_G", "NMAX", "NMAX_LARGE", "NMAX_LARGE_G", "LARGEST_G", "LARGEST_TARGET", "step_constant",
+__all__ = ["control_every_class", "FULL_G", "QUICK_G", "NMAX", "NMAX_LARGE", "NMAX_LARGE_G", "LARGEST_G", "LARGEST_TARGET", "step_constant",
            "Cell", "plan", "refine", "largest_plan", "cell_key", "cell_cost", "run_cell", "load_cell", "cached", "cached_alternative"]
 
 FULL_G = (0.001, 0.003, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
@@ -66,32 +66,50 @@ class Cell:
     realizations: int
     trajectories: int    # measured HMC trajectories per chain (the sampler's Γ_stat)
     seed: int
+    #: the control variate of every |n|² class (each companion at its default rate), not only |n|² = 1
+    control_all: bool = False
 
     def spec(self) -> dict:
         d = asdict(self)
-        d.update(kind="dynamics-map", version=sce.__version__, cache_version=VERSION, burn_in=EQUILIBRIUM_BURN_IN,
-                 control_class=1, control_rate=float(f"{control_rate_default(self.g, self.nmax, 1):.10g}"))
+        d.update(kind="dynamics-map", version=sce.__version__, cache_version=VERSION, burn_in=EQUILIBRIUM_BURN_IN)
+        if self.control_all:
+            d.update(control_class="all", control_rate="default")
+        else:   # the cells of |n|² = 1 alone keep the keys they had before control_all existed
+            d.pop("control_all")
+            d.update(control_class=1, control_rate=float(f"{control_rate_default(self.g, self.nmax, 1):.10g}"))
         return d
 
+    def control(self) -> dict:
+        """simulate_levels' control_class and control_rate of this cell."""
+        return (dict(control_class="all", control_rate=None) if self.control_all
+                else dict(control_class=1, control_rate=self.spec()["control_rate"]))
 
-def _cell(g, nmax, seed, quick, tiny):
+
+def _cell(g, nmax, seed, quick, tiny, control_all=False):
     G1 = gamma_1(g, nmax)
     gnl = build_spec(g, nmax).gamma_explicit
     # the step resolves the slowest class's window too: at least 20 steps per 1/Γ_1
     dt = float(f"{min(step_constant(g) / gnl, 0.05 / G1):.4g}")
     if tiny:
-        return Cell(g, nmax, 2, dt, 2.0 / G1, 1.5 / G1, 3, 10, seed)
+        return Cell(g, nmax, 2, dt, 2.0 / G1, 1.5 / G1, 3, 10, seed, control_all)
     # T = 8/Γ_1 (the measured Γ_stat of |n|² = 1 is 0.5–1 Γ_1), lags to 6/Γ_1: 3/Γ_stat at Γ_stat >= Γ_1/2
     R = 4 if quick else 10
     T = (4.0 if quick else 8.0) / G1
     levels = 3 if (nmax == 4 and not quick) else 2   # the cheap cells check the observed order
-    return Cell(g, nmax, levels, dt, T, 0.75 * T, R, 40 if quick else 200, seed)
+    return Cell(g, nmax, levels, dt, T, 0.75 * T, R, 40 if quick else 200, seed, control_all)
+
+
+def control_every_class(g, nmax) -> bool:
+    """Whether a map cell measures every class with the control variate: yes, except at n_max = 16,
+    g < 0.1, where the fast classes' series (recorded every step over T = 8/Γ_1) would need 72–80 GiB
+    (`validation.spec.build_spec` refuses them); those cells control |n|² = 1 alone."""
+    return not (int(nmax) >= 16 and float(g) < 0.1)
 
 
 def plan(gs=FULL_G, nmaxs=None, *, quick=False, tiny=False, seed=2024, large=True) -> list:
     """The cells in the order they run: n_max = 4 at every g, then 8, then NMAX_LARGE at
     NMAX_LARGE_G (large=True; `nmaxs` overrides the n_max list). Cell (g_i, n_max) is seeded
-    seed + 1000 i + n_max."""
+    seed + 1000 i + n_max; the control variate of every class where `control_every_class`."""
     gs = [float(g) for g in gs]
     default = nmaxs is None
     if default:
@@ -101,7 +119,7 @@ def plan(gs=FULL_G, nmaxs=None, *, quick=False, tiny=False, seed=2024, large=Tru
         for i, g in enumerate(gs):
             if default and n == NMAX_LARGE and g not in NMAX_LARGE_G:
                 continue
-            cells.append(_cell(g, int(n), seed + 1000 * i + int(n), quick, tiny))
+            cells.append(_cell(g, int(n), seed + 1000 * i + int(n), quick, tiny, control_all=control_every_class(g, n)))
     return cells
 
 
@@ -211,7 +229,7 @@ def cached_alternative(cache_dir, cell) -> Cell | None:
         if d.get("kind") != "dynamics-map" or d.get("cache_version") != VERSION:
             continue
         try:
-            c = Cell(**{k: d[k] for k in names})
+            c = Cell(**{k: d[k] for k in names if k in d})
         except (KeyError, TypeError):
             continue
         if (c.g, c.nmax, c.seed) != (cell.g, cell.nmax, cell.seed) or c == cell or cell_key(c) != d.get("key"):
@@ -225,8 +243,9 @@ def run_cell(cell: Cell, cache_dir, executor=None, progress=False) -> str:
     """Run one cell (or find it cached): R HMC chains (SCSA masses, EQUILIBRIUM_BURN_IN tuned
     trajectories, then `trajectories` measured: the exact Γ_stat per class, and each chain's final
     state the initial state of one realization), then the coupled levels from those states with the
-    control variate of |n|² = 1 (companion rate `validation.api.control_rate_default`). Saves the
-    per-realization level rows (`validation.multilevel.MultilevelResult.rows`). Returns the key."""
+    control variate of |n|² = 1 or (control_all) of every class (companion rates
+    `validation.api.control_rate_default`). Saves the per-realization level rows
+    (`validation.multilevel.MultilevelResult.rows`) and the controlled classes. Returns the key."""
     key, npz, js = _paths(cache_dir, cell)
     if cached(cache_dir, cell):
         return key
@@ -238,11 +257,11 @@ def run_cell(cell: Cell, cache_dir, executor=None, progress=False) -> str:
     t1 = _time.perf_counter()
     initial = dict(states=hmc.states, g=hmc.g, nmax=hmc.nmax, dealias=hmc.dealias, seed=hmc.seed)
     m = simulate_levels(cell.g, cell.nmax, levels=cell.levels, dt=cell.dt, time=cell.time, max_lag=cell.max_lag,
-                        initial=initial, seed=cell.seed, control_class=1,
-                        control_rate=cell.spec()["control_rate"], executor=executor, progress=progress,
+                        initial=initial, seed=cell.seed, **cell.control(), executor=executor, progress=progress,
                         checkpoint=os.path.join(cache_dir, key + ".levels.ckpt"))
     t2 = _time.perf_counter()
     save_arrays(npz, dict(Z=m.rows["levels"], Z_normalise=np.array(bool(m.rows["normalise"])), Zc=m.rows["control"], lags=m.lags, control_lags=m.rows["control_lags"],
+                          control_classes=np.array(list(m.results[-1].control), np.int64),
                           dts=np.array(m.dts), labels=m.labels, hmc_gamma=hmc.n2class.gamma_static,
                           hmc_gamma_err=hmc.n2class.gamma_static_err, hmc_labels=hmc.n2class.labels,
                           hmc_seconds=t1 - t0, levels_seconds=t2 - t1))

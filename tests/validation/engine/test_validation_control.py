@@ -292,11 +292,6 @@ def test_too_many_series_values_or_too_little_memory_is_refused(monkeypatch):
     assert seen[-1] - seen[-2] >= 32 * spec.realizations * values
 
 
-def test_several_classes_through_the_coupled_levels_is_refused():
-    from validation.multilevel import simulate_levels
-    with pytest.raises(ValueError, match="control variate of one class"):
-        simulate_levels(0.5, 3, levels=2, time=0.5, realizations=2, control_class="all")
-
 
 def test_every_class_companion_on_the_strict_array_api():
     """The companions of several classes (per-entry factors, one series per spacing) through

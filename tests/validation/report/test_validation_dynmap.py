@@ -85,6 +85,34 @@ def test_linear_model_one_exponential_within_errors_and_extrapolated_statics():
     assert abs(coarse / lam[j] - 1) > abs(est["gamma_run"]["value"][j] / lam[j] - 1)
 
 
+def test_control_variate_of_every_class_in_a_cell_is_unbiased_against_the_plain_estimate():
+    # linear Euler model: the companions (exact AR(1) at the continuous rate) differ from the field's
+    # Euler AR(1) by O(dt), so the controlled estimate has a small, nonzero variance; each class's
+    # controlled ratio agrees with the plain one, with the exact 1 after dt -> 0, and is more precise
+    g, n, dt = 1.0, 2, 1.0 / 64
+    m = simulate_levels(g, n, levels=2, dt=dt, integrator="euler", linear=True, realizations=16, seed=5,
+                        time=16.0, control_class="all")
+    lam = g * m.labels.astype(float) ** 2
+    cell = DP.Cell(g, n, 2, dt, 16.0, 12.0, 16, 10, 5, control_all=True)
+    data = dict(Z=m.rows["levels"], Z_normalise=m.rows["normalise"], Zc=m.rows["control"],
+                control_lags=m.rows["control_lags"], control_classes=np.array(list(m.results[-1].control)),
+                lags=m.lags, labels=m.labels, hmc_gamma=lam, hmc_gamma_err=1e-9 * lam)
+    ctl = D.analyse_cell(cell, data)
+    only1 = dict(data, Zc=m.rows["control"][..., :1], control_classes=np.array([1]),
+                 control_lags=m.rows["control_lags"][:, 0][np.isfinite(m.rows["control_lags"][:, 0])])
+    only1["Zc"] = only1["Zc"][:, :, :only1["control_lags"].size + 1]
+    plain = D.analyse_cell(cell, only1)
+    assert [r["controlled"] for r in ctl] == [1] * len(lam) and [r["controlled"] for r in plain[1:]] == [0] * (len(lam) - 1)
+    assert ctl[0]["ratio"] == plain[0]["ratio"]   # |n|^2 = 1 is controlled in both
+    ok = lam * dt < 0.3
+    for c, p, good in zip(ctl[1:], plain[1:], ok[1:]):
+        if not good:
+            continue
+        assert abs(c["ratio"] - 1) < 4 * c["ratio_err"], (c["n2"], c["ratio"], c["ratio_err"])
+        assert abs(c["ratio"] - p["ratio"]) < 4 * math.hypot(c["ratio_stat"], p["ratio_stat"]), (c["n2"], c, p)
+        assert c["ratio_stat"] < p["ratio_stat"], (c["n2"], c["ratio_stat"], p["ratio_stat"])
+
+
 def test_controlled_estimates_replace_their_class():
     gam = np.array([1.0, 2.0, 4.0])
     plain = D.class_estimates(rows_from_C([np.exp(-np.outer(LAGS, 0.8 * gam))] * 2), LAGS, gam)
