@@ -46,7 +46,7 @@ from .engine.lattice import CompactLattice
 from .engine.measure import fit_gamma, jackknife
 from .initial import initial_states
 
-__all__ = ["simulate_levels", "estimate_levels", "level_specs", "level_rows", "rows_normalise", "control_rows", "LevelSpec", "LevelEstimate", "MultilevelResult"]
+__all__ = ["simulate_levels", "estimate_levels", "level_specs", "level_rows", "rows_normalise", "control_rows", "control_lags", "control_classes", "estimate_control", "LevelSpec", "LevelEstimate", "MultilevelResult"]
 
 #: the scalar quantities per |n|^2 class, then C(t) per class
 SCALARS = ("variance", "gamma_static", "gamma_dynamic", "ratio")

@@ -309,3 +309,28 @@ def test_cached_only_shows_the_cached_cell_a_refinement_replaces(tmp_path, capsy
     md = (out / "dynamics.md").read_text()
     assert f"| 1 | 4 | {bigger.realizations}, {bigger.levels} |" in md
     assert f"the cached cell R = {c.realizations}, L = {c.levels} |" in md
+
+
+def test_coverage_takes_the_largest_scale_page_where_it_is_more_precise(tmp_path):
+    rows = [dict(_row(1, 0.93, 0.058), g=0.01), dict(_row(2, 0.9, 0.01), g=0.01)]
+    full = [dict(r, **{k: 1.0 for k in D.HEAD + D.TAIL if k not in r}) for r in rows]
+    full[0].update(ratio=0.94, ratio_err=0.025, ratio_stat=0.02, ratio_extrap=0.015, realizations=311, levels=4)
+    D.write_csv(tmp_path / "m.csv", full)
+    ref = D.read_refined(tmp_path / "m.csv")
+    assert list(ref) == [(0.01, 8)] and ref[(0.01, 8)]["realizations"] == 311 and ref[(0.01, 8)]["ratio_err"] == 0.025
+    met, txt = D.coverage(rows, 0.01, 8)
+    assert not met and "|n|²=1: 0.058 (not met)" in txt
+    met, txt = D.coverage(rows, 0.01, 8, dict(ref[(0.01, 8)]))
+    assert met and "|n|²=1 in largest/: 0.025 (met)" in txt
+    worse = dict(ref[(0.01, 8)], ratio_err=0.07)
+    assert "|n|²=1: 0.058 (not met)" in D.coverage(rows, 0.01, 8, worse)[1]
+    assert D.read_refined(tmp_path / "absent.csv") == {}
+
+
+def test_scaling_eta_reads_the_finite_size_scaling_estimate(tmp_path):
+    p = tmp_path / "eta_estimate.csv"
+    p.write_text("eta,err_stat,err_syst,err_total,nmax_max,g_values,chains_min\n0.78,0.01,0.02,0.0224,128,0.001,4\n")
+    assert D.scaling_eta(str(p)) == (0.78, 0.0224)
+    assert D.scaling_eta(str(tmp_path / "absent.csv")) is None
+    p.write_text("eta,err_total\n")
+    assert D.scaling_eta(str(p)) is None
