@@ -303,10 +303,11 @@ def read_refined(path) -> dict:
     return out
 
 
-def coverage(rows, g, nmax, refined=None):
+def coverage(rows, g, nmax, refined=None, cell=None):
     """(met, text) of the coverage goal of one cell: |n|² = 1 to <= TARGET_N1 (g = 0.01, 0.02,
     0.05 only; from the largest-scale page's row `refined` where that one is more precise), every
-    class |n|² >= 2 with a finite ratio to <= TARGET_OTHER."""
+    class |n|² >= 2 with a finite ratio to <= TARGET_OTHER; with the cell, what meeting the latter
+    would take where it is not met."""
     r1 = [r for r in rows if r["n2"] == 1]
     where = ""
     if refined is not None and r1 and refined["ratio_err"] < r1[0]["ratio_err"]:
@@ -321,7 +322,24 @@ def coverage(rows, g, nmax, refined=None):
     met &= not bad
     worst = max((r["ratio_err"] for r in others), default=math.nan)
     parts.append(f"|n|²>=2: {len(others) - len(bad)}/{len(others)} classes <= {TARGET_OTHER} (worst {worst:.3f})")
+    if bad and cell is not None:
+        parts.append(_cost_to_meet(cell, bad))
     return met, "; ".join(parts)
+
+
+def _cost_to_meet(cell, bad) -> str:
+    """What would bring the classes `bad` to TARGET_OTHER: the cheapest (R, L) of the most demanding
+    class (`dynamics_plan.refine` from each class's error parts) and its projected core-s."""
+    plans = []
+    for r in bad:
+        try:
+            plans.append(DP.refine(cell.realizations, cell.levels, r["ratio_err"], TARGET_OTHER,
+                                   r.get("ratio_stat"), r.get("ratio_extrap")))
+        except ValueError:
+            return f"extrapolation error of |n|² = {r['n2']} beyond {TARGET_OTHER} even with more levels"
+    R, L = max(plans, key=lambda p: p[0] * (2 ** p[1] - 1))
+    c = DP.Cell(**dict(cell.__dict__, realizations=R, levels=L))
+    return f"to meet: R = {R}, L = {L}, {DP.cell_cost(c):.0f} core-s"
 
 
 def _fmt(x, e):
@@ -401,7 +419,7 @@ def page(cells, rows_by_cell, missing, argv, wall, budget_s, measured=(0.0, 0.0)
         if rows is None:
             L.append(f"| {c.g:g} | {c.nmax} | missing (projected {DP.cell_cost(c):.0f} core-s) | – |")
             continue
-        met, txt = coverage(rows, c.g, c.nmax, (refined or {}).get((c.g, c.nmax)))
+        met, txt = coverage(rows, c.g, c.nmax, (refined or {}).get((c.g, c.nmax)), c)
         L.append(f"| {c.g:g} | {c.nmax} | {verdict(rows)} | {'met' if met else 'not met'}: {txt} |")
     if refined:
         L += ["", f"## The largest scale, refined ({LARGEST_DIR}/dynamics.md)", "",

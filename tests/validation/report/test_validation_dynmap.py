@@ -334,3 +334,16 @@ def test_scaling_eta_reads_the_finite_size_scaling_estimate(tmp_path):
     assert D.scaling_eta(str(tmp_path / "absent.csv")) is None
     p.write_text("eta,err_total\n")
     assert D.scaling_eta(str(p)) is None
+
+
+def test_coverage_states_what_meeting_the_class_goal_would_take():
+    cell = DP.Cell(0.05, 8, 2, 1e-4, 8.0, 6.0, 10, 200, 1)
+    rows = [dict(_row(2, 0.9, 0.04), ratio_stat=0.036, ratio_extrap=0.0174),
+            dict(_row(5, 0.9, 0.01), ratio_stat=0.01, ratio_extrap=0.0)]
+    met, txt = D.coverage(rows, 0.05, 8, cell=cell)
+    R, L = DP.refine(10, 2, 0.04, D.TARGET_OTHER, 0.036, 0.0174)
+    assert not met and f"to meet: R = {R}, L = {L}, " in txt and (R, L) != (10, 2)
+    assert f"{DP.cell_cost(DP.Cell(**dict(cell.__dict__, realizations=R, levels=L))):.0f} core-s" in txt
+    assert "to meet" not in D.coverage(rows[1:], 0.05, 8, cell=cell)[1]
+    hopeless = [dict(rows[0], ratio_extrap=0.2, ratio_err=0.2)]
+    assert "extrapolation error of |n|² = 2 beyond 0.02" in D.coverage(hopeless, 0.05, 8, cell=cell)[1]
