@@ -189,7 +189,6 @@ UNDOCUMENTED = {
     "validation.report.cache.sample_run",
     "validation.report.cache.run_key",
     "validation.report.scaling.load_points",
-    "validation.report.scaling_text.write_tables",
     "validation.report.scaling_text.draw",
     "validation.report.scaling_text.report_text",
     "validation.report.tables.write_csv",

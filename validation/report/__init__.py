@@ -119,6 +119,11 @@ def add_arguments(p):
     p.add_argument("--scaling", action="store_true",
                    help="the scaling study instead (validation.report.scaling): Γ_stat against n_max, the "
                         "theories' shell-1 error and the exponent η; --nmax then selects one n_max")
+    p.add_argument("--fss", action="store_true",
+                   help="--scaling: the finite-size-scaling campaign of η (validation.report.fss_campaign): "
+                        "g = 1e-4 … 3e-3 × n_max = 32 … 256, 16 chains each, planned from the measured costs")
+    p.add_argument("--budget", type=float, default=None, metavar="CORE_HOURS",
+                   help="--scaling --fss: run only the plan's first runs whose projected cost fits")
     p.add_argument("--dynamics", action="store_true", help="the dynamics map instead (validation.report.dynamics)")
     p.add_argument("--levels", type=int, default=None, help="--dynamics: coupled dt levels per cell (>= 2)")
     p.add_argument("--windows", type=positive_number_list, default=None, help="--dynamics: fit windows, units 1/Γ_stat")
@@ -167,6 +172,11 @@ def run(args, argv=()) -> int:
             return _fail(e)
         sys.stderr.write(f"{md}: dynamics headline {'rewritten' if changed else 'unchanged'}\n")
         return 0
+    if (getattr(args, "fss", False) or getattr(args, "budget", None) is not None) and not args.scaling:
+        return _fail("--fss and --budget go with --scaling")
+    if args.scaling and getattr(args, "fss", False):
+        from . import fss_campaign
+        return fss_campaign.run(args)
     if args.scaling:
         from . import scaling
         return scaling.run(args, argv)

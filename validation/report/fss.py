@@ -40,7 +40,7 @@ from scipy.optimize import least_squares
 from .scaling_analysis import PUBLISHED_ETA, THEORY_ETA
 
 __all__ = ["OMEGAS", "MIN_SPAN", "Window", "CENTRAL", "VARIANTS", "Fit", "Estimate", "window_mask",
-           "admitted", "fit_fss", "fit_scan", "estimate", "synthetic", "blind_test", "read_shells",
+           "admitted", "fit_fss", "fit_scan", "estimate", "synthetic", "blind_test", "read_shells", "read_all_shells",
            "model_exponent", "line_eta", "crossover", "g_comparison", "section", "update_page", "main"]
 
 #: the grid of ω (correction-to-scaling exponent) scanned
@@ -271,9 +271,32 @@ def read_shells(path):
     return out
 
 
-def _chains_min(runs_csv, gs):
-    with open(runs_csv, newline="") as fh:
-        return min(int(r["chains"]) for r in csv.DictReader(fh) if float(r["g"]) in gs and r["status"] == "done")
+#: the tables of the finite-size-scaling campaign (`validation.report.fss_campaign`) beside the study's
+CAMPAIGN_SHELLS, CAMPAIGN_RUNS = "fss_shells.csv", "fss_runs.csv"
+
+
+def read_all_shells(outdir):
+    """`read_shells` of DIR/scaling_shells.csv with the campaign's DIR/fss_shells.csv (where present)
+    replacing it at the same (g, n_max)."""
+    by_g = read_shells(os.path.join(outdir, "scaling_shells.csv"))
+    extra = os.path.join(outdir, CAMPAIGN_SHELLS)
+    if os.path.exists(extra):
+        for g, sizes in read_shells(extra).items():
+            by_g.setdefault(g, {}).update(sizes)
+    return by_g
+
+
+def _chains_min(outdir, by_g, gs):
+    """The fewest chains behind the shells used: per (g, n_max) the run of the table the shells came
+    from (the campaign's where it has that point)."""
+    runs = {}
+    for name in ("scaling_runs.csv", CAMPAIGN_RUNS):   # the campaign's rows last: they replace
+        path = os.path.join(outdir, name)
+        if os.path.exists(path):
+            with open(path, newline="") as fh:
+                runs.update({(float(r["g"]), int(r["nmax"])): int(r["chains"])
+                             for r in csv.DictReader(fh) if r["status"] == "done"})
+    return min(runs[(g, n)] for g in gs for n in by_g[g] if (g, n) in runs)
 
 
 def model_exponent(f: Fit, k, nmax):
@@ -367,12 +390,12 @@ BLIND_SEEDS = tuple(range(20))
 
 
 def update_page(outdir, seeds=BLIND_SEEDS) -> Estimate | None:
-    """Write eta_estimate.csv, eta_blind.csv, eta_fss.png from outdir/scaling_shells.csv and put the
+    """Write eta_estimate.csv, eta_blind.csv, eta_fss.png from outdir's shells (`read_all_shells`) and put the
     section into outdir/scaling.md (replacing an earlier one). Returns the estimate (None if no
     coupling is admitted)."""
     from .tables import write_csv
 
-    by_g = read_shells(os.path.join(outdir, "scaling_shells.csv"))
+    by_g = read_all_shells(outdir)
     blind, est, reason = [], None, ""
     try:
         est = estimate(by_g)
@@ -390,7 +413,7 @@ def update_page(outdir, seeds=BLIND_SEEDS) -> Estimate | None:
                   ["eta", "err_stat", "err_syst", "err_total", "nmax_max", "g_values", "chains_min"],
                   [[est.eta, est.err_stat, est.err_syst, est.err_total, max(est.fit.amp),
                     " ".join(f"{g:g}" for g in est.g_values),
-                    _chains_min(os.path.join(outdir, "scaling_runs.csv"), est.g_values)]])
+                    _chains_min(outdir, by_g, est.g_values)]])
         write_csv(os.path.join(outdir, "eta_blind.csv"),
                   ["reference", "eta_true", "eta_recovered", "err_total", "seeds_within_1err", "seeds_within_2err",
                    "seeds"], [list(r) for r in blind])

@@ -12,7 +12,7 @@ from .figures import THEORY_STYLE, _colors, _plt, _save
 from .scaling_analysis import ETA_SCSA, FIT_N_LO, PUBLISHED_ETA, THEORY_ETA, fit_range, local_exponent
 from .tables import write_csv
 
-__all__ = ["write_tables", "draw", "report_text", "headline"]
+__all__ = ["write_tables", "write_run_tables", "draw", "report_text", "headline"]
 
 
 def _fmt(v, e, digits=3):
@@ -24,6 +24,29 @@ def _pct(v, e):
 
 
 def write_tables(outdir, points):
+    """scaling_runs.csv, scaling_shells.csv (`write_run_tables`), accuracy.csv and scaling_eta.csv."""
+    done = write_run_tables(outdir, points)
+    acc = []
+    for p in done:
+        for i in range(p.nmax):
+            for nm in ("SCE", "SCSA"):
+                rv, re = p.ratio(nm)
+                acc.append([f"{p.g:g}", p.nmax, i + 1, nm, rv[i], re[i]])
+    write_csv(os.path.join(outdir, "accuracy.csv"), ["g", "nmax", "n", "theory", "ratio", "ratio_err"], acc)
+    eta_rows = []
+    for p in done:
+        for wide in (False, True):
+            lo, hi = fit_range(p.nmax, wide)
+            for ref in ("raw", "SCSA", "SCE"):
+                v, e = p.eta(ref, wide)
+                eta_rows.append([f"{p.g:g}", p.nmax, lo, hi, ref, float(v), float(e)])
+    write_csv(os.path.join(outdir, "scaling_eta.csv"), ["g", "nmax", "n_lo", "n_hi", "reference", "eta", "eta_err"],
+              eta_rows)
+
+
+def write_run_tables(outdir, points, prefix="scaling"):
+    """PREFIX_runs.csv (one row per planned run, finished or not) and PREFIX_shells.csv (one row per
+    shell of every finished run); returns the finished points."""
     done = [p for p in points if p.done]
     rows = []
     for p in points:
@@ -38,10 +61,10 @@ def write_tables(outdir, points):
                      f"{r.acceptance:.3f}", f"{r.eps:.4g}", int(r.nleap), f"{r.tau_int[0]:.3f}",
                      f"{r.tau_int_err[0]:.3f}", f"{G[0]:.6g}", f"{E[0]:.3g}", f"{E[0] / G[0]:.4f}",
                      f"{p.meta['wall_seconds']:.1f}", "done", RR.run_key(p.run)])
-    write_csv(os.path.join(outdir, "scaling_runs.csv"),
+    write_csv(os.path.join(outdir, f"{prefix}_runs.csv"),
               ["g", "nmax", "mass", "chains", "trajectories", "burn_in", "acceptance", "eps", "nleap", "tau1",
                "tau1_err", "gamma1", "gamma1_err", "rel_err1", "chain_seconds", "status", "key"], rows)
-    shells, acc = [], []
+    shells = []
     for p in done:
         G, E = p.gamma()
         x, xe = p.exponent()
@@ -52,22 +75,10 @@ def write_tables(outdir, points):
                            x[i - 1] if inner else "", xe[i - 1] if inner else "",
                            local_exponent(p.theory["SCE"])[i - 1] if inner else "",
                            local_exponent(p.theory["SCSA"])[i - 1] if inner else ""])
-            for nm in ("SCE", "SCSA"):
-                rv, re = p.ratio(nm)
-                acc.append([f"{p.g:g}", p.nmax, k, nm, rv[i], re[i]])
-    write_csv(os.path.join(outdir, "scaling_shells.csv"),
+    write_csv(os.path.join(outdir, f"{prefix}_shells.csv"),
               ["g", "nmax", "n", "gamma_stat", "gamma_stat_err", "gamma_SCE", "gamma_SCSA", "x_sim", "x_sim_err",
                "x_SCE", "x_SCSA"], shells)
-    write_csv(os.path.join(outdir, "accuracy.csv"), ["g", "nmax", "n", "theory", "ratio", "ratio_err"], acc)
-    eta_rows = []
-    for p in done:
-        for wide in (False, True):
-            lo, hi = fit_range(p.nmax, wide)
-            for ref in ("raw", "SCSA", "SCE"):
-                v, e = p.eta(ref, wide)
-                eta_rows.append([f"{p.g:g}", p.nmax, lo, hi, ref, float(v), float(e)])
-    write_csv(os.path.join(outdir, "scaling_eta.csv"), ["g", "nmax", "n_lo", "n_hi", "reference", "eta", "eta_err"],
-              eta_rows)
+    return done
 
 
 def _log2_axis(ax):
