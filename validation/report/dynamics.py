@@ -26,7 +26,10 @@ the ratio). Γ_stat is the sampler's (exact, no time-step bias), the fit windows
 
 Total error (``*_err``): statistical (jackknife, with the sampler's error of Γ_stat propagated)
 ⊕ extrapolation, the latter |Q_0 − Q(h)| (the extrapolated minus the finest level's value).
-``dt_extrapolated`` = 1 where the value is Q_0.
+``dt_extrapolated`` = 1 where the value is Q_0. ``controlled`` = 1 where the class's values are the
+control variate's; there ``ctl_var_ratio`` and ``ctl_var_k`` state the variance it leaves: the
+squared ratio of its statistical error to the plain estimate's from the same realizations, of the
+ratio and of C(k/Γ_stat).
 """
 from __future__ import annotations
 
@@ -215,7 +218,7 @@ def analyse_cell(cell, data, windows=WINDOWS) -> list:
     for j, z, t in control_classes(data["Zc"], data["control_lags"]):
         i = int(np.searchsorted(labels, kc[j]))
         ctl[int(kc[j])] = class_estimates(z, t, gs[i:i + 1], normalise=True, windows=windows)
-    est = combine(est, labels, ctl)
+    plain, est = est, combine(est, labels, ctl)
     rel = gse / gs
     rows = []
     for j, K in enumerate(labels):
@@ -242,6 +245,12 @@ def analyse_cell(cell, data, windows=WINDOWS) -> list:
             row[f"departure_{k}_err"] = math.hypot(_total(d)[j], (1 + d["value"][j]) * k * row["ratio"] * rel[j])
         for nm in ("relvar", "beta"):
             row[nm], row[f"{nm}_err"] = est[nm]["value"][j], _total(est[nm])[j]
+        # the variance the control variate leaves, relative to the plain estimate of the same
+        # realizations: of the ratio and of C(k/Γ_stat) (departure_k is e^k C − 1: the same ratio)
+        for col, nm in [("ctl_var_ratio", f"gamma_dyn_{MAIN_WINDOW:g}")] + [(f"ctl_var_{k}", f"departure_{k}")
+                                                                             for k in DEPARTURE_K]:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                row[col] = (est[nm]["stat"][j] / plain[nm]["stat"][j]) ** 2 if K in ctl else math.nan
         rows.append(row)
     return rows
 
@@ -269,7 +278,7 @@ HEAD = ("g", "nmax", "n2", "gamma_stat", "gamma_stat_err", "gamma_stat_run", "ga
 TAIL = ("departure_1", "departure_1_err", "departure_2", "departure_2_err", "departure_3", "departure_3_err",
            "relvar", "relvar_err", "beta", "beta_err", "ratio_order", "ratio_order_err", "ratio_stat", "ratio_extrap",
            "dt_extrapolated",
-           "controlled", "levels", "dt", "realizations")
+           "controlled", "ctl_var_ratio", "ctl_var_1", "ctl_var_2", "ctl_var_3", "levels", "dt", "realizations")
 
 
 def write_csv(path, rows):
@@ -384,6 +393,32 @@ def _levels_text(cells) -> str:
     return "L = " + "; ".join(parts)
 
 
+def _variance_left(cells, rows_by_cell) -> list:
+    """The page's table of the variance the control variate leaves (CSV columns ctl_var_*)."""
+    cols = ["ctl_var_ratio"] + [f"ctl_var_{k}" for k in DEPARTURE_K]
+    out = []
+    for c in cells:
+        rows = [r for r in rows_by_cell.get((c.g, c.nmax), []) if r.get("controlled")]
+        if not rows:
+            continue
+        txt = []
+        for col in cols:
+            v = np.array([r[col] for r in rows], float)
+            v = v[np.isfinite(v)]
+            txt.append(f"{np.median(v):.3g} ({v.min():.2g}–{v.max():.2g})" if v.size else "–")
+        one = next((r for r in rows if r["n2"] == 1), None)
+        out.append(f"| {c.g:g} | {c.nmax} | {len(rows)} | "
+                   + (f"{one['ctl_var_ratio']:.3g}" if one else "–") + " | " + " | ".join(txt) + " |")
+    if not out:
+        return []
+    return (["", "## Variance left by the control variate", "",
+             "Variance of the controlled estimate over that of the plain one from the same realizations "
+             "(dt → 0 extrapolated, jackknife): of Γ_dyn/Γ_stat and of C(k/Γ_stat), k = 1, 2, 3 (CSV columns "
+             "ctl_var_ratio, ctl_var_1 … 3); median over the controlled classes (smallest–largest).", "",
+             "| g | n_max | classes | |n|² = 1, ratio | ratio | C(1/Γ) | C(2/Γ) | C(3/Γ) |",
+             "|---|---|---|---|---|---|---|---|"] + out)
+
+
 def _control_text(cells) -> str:
     """Which classes the cells measure with the control variate, in words."""
     every = [c for c in cells if c.control_all]
@@ -460,6 +495,7 @@ def page(cells, rows_by_cell, missing, argv, wall, budget_s, measured=(0.0, 0.0)
             cells_txt.append(_fmt(float(np.sum(w * [r[q] for r in s2]) / np.sum(w)), float(1 / math.sqrt(np.sum(w))))
                              if s2 else "–")
         L.append(f"| {c.g:g} | {c.nmax} | {len(sel)} | " + " | ".join(cells_txt) + " |")
+    L += _variance_left(cells, rows_by_cell)
     L += ["", "## Dynamic exponent", ""]
     have = [(c, rows_by_cell[(c.g, c.nmax)]) for c in cells if (c.g, c.nmax) in rows_by_cell]
     if have:

@@ -347,3 +347,25 @@ def test_coverage_states_what_meeting_the_class_goal_would_take():
     assert "to meet" not in D.coverage(rows[1:], 0.05, 8, cell=cell)[1]
     hopeless = [dict(rows[0], ratio_extrap=0.2, ratio_err=0.2)]
     assert "extrapolation error of |n|² = 2 beyond 0.02" in D.coverage(hopeless, 0.05, 8, cell=cell)[1]
+
+
+def test_variance_left_by_the_control_variate_is_the_squared_error_ratio():
+    # the columns ctl_var_* are (controlled stat / plain stat)^2 from the same realizations
+    g, n, dt = 1.0, 2, 1.0 / 64
+    m = simulate_levels(g, n, levels=2, dt=dt, integrator="euler", linear=True, realizations=12, seed=7,
+                        time=12.0, control_class="all")
+    lam = g * m.labels.astype(float) ** 2
+    cell = DP.Cell(g, n, 2, dt, 12.0, 9.0, 12, 10, 7, control_all=True)
+    data = dict(Z=m.rows["levels"], Z_normalise=m.rows["normalise"], Zc=m.rows["control"],
+                control_lags=m.rows["control_lags"], control_classes=np.array(list(m.results[-1].control)),
+                lags=m.lags, labels=m.labels, hmc_gamma=lam, hmc_gamma_err=0 * lam)
+    rows = D.analyse_cell(cell, data)
+    plain = D.class_estimates(data["Z"], data["lags"], lam, normalise=True)
+    for j, (r, z, t) in enumerate(zip(rows, *zip(*[(z, t) for _, z, t in D.control_classes(data["Zc"], data["control_lags"])]))):
+        ctl = D.class_estimates(z, t, lam[j:j + 1], normalise=True)
+        want = (ctl["departure_2"]["stat"][0] / plain["departure_2"]["stat"][j]) ** 2
+        assert r["ctl_var_2"] == pytest.approx(want, rel=1e-12, nan_ok=True)
+        want = (ctl["gamma_dyn_2"]["stat"][0] / plain["gamma_dyn_2"]["stat"][j]) ** 2
+        assert r["ctl_var_ratio"] == pytest.approx(want, rel=1e-12, nan_ok=True)
+    resolved = [r for r, l in zip(rows, lam) if l * dt < 0.3 and np.isfinite(r["ctl_var_ratio"])]
+    assert resolved and all(r["ctl_var_ratio"] < 1 for r in resolved)   # the companions track the field
