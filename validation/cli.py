@@ -216,11 +216,16 @@ def run_levels(a) -> int:
     f = lambda x: float("nan") if x is None else float(x)  # noqa: E731 -- None is strict JSON's nan
     print(f"g={s['g']} nmax={s['nmax']} dt={', '.join(f'{d:.4g}' for d in s['dts'])} R={s['realizations']} "
           f"{s['integrator']}/{s['operator']} wall={s['wall_seconds']:.1f}s: extrapolated 2 X(h) - X(2h)")
-    print(f"{'n2':>5} {'gamma_static':>13} {'+-':>8} {'order':>6} {'gamma_dynamic':>13} {'+-':>8} {'order':>6} "
-          f"{'ratio':>9} {'+-':>8} {'order':>6}")
-    for r in s["classes"]:
-        print(f"{r['n2']:5d}" + "".join(f" {f(r[q]):{13 if q != 'ratio' else 9}.6g} {f(r[q + '_err']):8.2g} "
-                                        f"{f(r[q + '_order']):6.2f}" for q in ("gamma_static", "gamma_dynamic", "ratio")))
+    for title, block in (("", s["classes"]), ("control variate (companion per class):", s.get("control"))):
+        if block is None:
+            continue
+        if title:
+            print(title)
+        print(f"{'n2':>5} {'gamma_static':>13} {'+-':>8} {'order':>6} {'gamma_dynamic':>13} {'+-':>8} {'order':>6} "
+              f"{'ratio':>9} {'+-':>8} {'order':>6}")
+        for r in block:
+            print(f"{r['n2']:5d}" + "".join(f" {f(r[q]):{13 if q != 'ratio' else 9}.6g} {f(r[q + '_err']):8.2g} "
+                                            f"{f(r[q + '_order']):6.2f}" for q in ("gamma_static", "gamma_dynamic", "ratio")))
     return 0
 
 

@@ -145,21 +145,34 @@ class MultilevelResult:
     #: "control_lags"}, for estimators of one's own through `estimate_levels`' jackknife
     rows: dict | None = None
 
+    def control_classes(self) -> list:
+        """The |n|^2 classes of ``control``, in its order ([] without a control variate)."""
+        c = self.results[-1].control
+        return [] if c is None else [int(k) for k in c]
+
     def summary(self) -> dict:
         """Per class: the extrapolated Γ_stat, Γ_dyn and their ratio with errors, the observed order
-        and the variance ratio of the coupled difference (the --json block "levels")."""
-        rows = []
-        for j, k in enumerate(self.labels):
-            row = {"n2": int(k)}
-            for q in ("gamma_static", "gamma_dynamic", "ratio"):
-                e = self.estimates[q]
-                row.update({q: e.extrapolated[j], f"{q}_err": e.extrapolated_err[j], f"{q}_order": e.order[j],
-                            f"{q}_order_err": e.order_err[j], f"{q}_variance_ratio": e.variance_ratio[j]})
-            rows.append(row)
+        and the variance ratio of the coupled difference (the --json block "levels"); the same of
+        the control variate's classes under "control" (with a control variate)."""
+        def rows_of(est, labels):
+            rows = []
+            for j, k in enumerate(labels):
+                row = {"n2": int(k)}
+                for q in ("gamma_static", "gamma_dynamic", "ratio"):
+                    e = est[q]
+                    row.update({q: e.extrapolated[j], f"{q}_err": e.extrapolated_err[j], f"{q}_order": e.order[j],
+                                f"{q}_order_err": e.order_err[j], f"{q}_variance_ratio": e.variance_ratio[j]})
+                rows.append(row)
+            return rows
+
         r = self.results[-1]
-        return json_value({"g": r.g, "nmax": r.nmax, "dts": list(self.dts), "realizations": r.realizations,
-                           "seed": r.seed, "integrator": r.integrator, "operator": r.operator,
-                           "wall_seconds": float(sum(x.wall_seconds for x in self.results)), "classes": rows})
+        out = {"g": r.g, "nmax": r.nmax, "dts": list(self.dts), "realizations": r.realizations,
+               "seed": r.seed, "integrator": r.integrator, "operator": r.operator,
+               "wall_seconds": float(sum(x.wall_seconds for x in self.results)),
+               "classes": rows_of(self.estimates, self.labels)}
+        if self.control is not None:
+            out["control"] = rows_of(self.control, self.control_classes())
+        return json_value(out)
 
 
 def level_specs(base: SimulationSpec, L: int) -> list:

@@ -205,3 +205,20 @@ def test_control_variate_of_every_class_through_the_levels():
     nl = one.control["C"].extrapolated.shape[0]
     np.testing.assert_allclose(m.control["C"].extrapolated[:nl, j], one.control["C"].extrapolated[:, 0], rtol=1e-12)
     assert np.all(np.isnan(m.control["C"].extrapolated[nl:, j]))
+
+
+def test_cli_levels_print_the_control_variate_of_every_class(capsys):
+    import json
+    argv = ["simulate", "--g", "0.5", "--nmax", "3", "--levels", "2", "--realizations", "2", "--time", "1",
+            "--control", "all", "--no-progress"]
+    assert main(argv + ["--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    m = simulate_levels(0.5, 3, levels=2, realizations=2, time=1.0, control_class="all")
+    assert [r["n2"] for r in s["control"]] == [int(k) for k in m.labels] == m.control_classes()
+    for j, r in enumerate(s["control"]):
+        assert r["ratio"] == m.control["ratio"].extrapolated[j]
+        assert r["gamma_static_err"] == m.control["gamma_static"].extrapolated_err[j]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "control variate (companion per class):" in out
+    assert len(out.split("control variate")[1].strip().splitlines()) == 2 + len(m.labels)
