@@ -123,7 +123,11 @@ def add_arguments(p):
                    help="--scaling: the finite-size-scaling campaign of η (validation.report.fss_campaign): "
                         "g = 1e-4 … 3e-3 × n_max = 32 … 256, 16 chains each, planned from the measured costs")
     p.add_argument("--budget", type=float, default=None, metavar="CORE_HOURS",
-                   help="--scaling --fss: run only the plan's first runs whose projected cost fits")
+                   help="--scaling --fss: run only the plan's first runs whose projected cost fits; --dynamics: "
+                        "only the cheapest uncached cells that fit (the others shown as missing)")
+    p.add_argument("--refine", default=None, metavar="MAP_CSV",
+                   help="--dynamics: size each cell's realizations and levels so that its classes |n|^2 >= 2 reach a "
+                        "total error of 0.02, from the errors of the map MAP_CSV (a dynamics_map.csv of these cells)")
     p.add_argument("--dynamics", action="store_true", help="the dynamics map instead (validation.report.dynamics)")
     p.add_argument("--levels", type=int, default=None, help="--dynamics: coupled dt levels per cell (>= 2)")
     p.add_argument("--windows", type=positive_number_list, default=None, help="--dynamics: fit windows, units 1/Γ_stat")
@@ -172,8 +176,12 @@ def run(args, argv=()) -> int:
             return _fail(e)
         sys.stderr.write(f"{md}: dynamics headline {'rewritten' if changed else 'unchanged'}\n")
         return 0
-    if (getattr(args, "fss", False) or getattr(args, "budget", None) is not None) and not args.scaling:
-        return _fail("--fss and --budget go with --scaling")
+    if getattr(args, "fss", False) and not args.scaling:
+        return _fail("--fss goes with --scaling")
+    if getattr(args, "budget", None) is not None and not (args.dynamics or getattr(args, "fss", False)):
+        return _fail("--budget goes with --scaling --fss or --dynamics")
+    if getattr(args, "refine", None) and not args.dynamics:
+        return _fail("--refine goes with --dynamics")
     if args.scaling and getattr(args, "fss", False):
         from . import fss_campaign
         return fss_campaign.run(args)

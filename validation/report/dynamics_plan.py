@@ -24,8 +24,8 @@ from ..multilevel import simulate_levels
 from . import cache as RR
 from .plan import MS_PER_UNIT, gamma_1
 
-__all__ = ["control_every_class", "FULL_G", "QUICK_G", "NMAX", "NMAX_LARGE", "NMAX_LARGE_G", "LARGEST_G", "LARGEST_TARGET", "step_constant",
-           "Cell", "plan", "refine", "largest_plan", "cell_key", "cell_cost", "run_cell", "load_cell", "cached", "cached_alternative"]
+__all__ = ["WINDOWS", "DEPARTURE_K", "MAIN_WINDOW", "TARGET_N1", "TARGET_OTHER", "control_every_class", "FULL_G", "QUICK_G", "NMAX", "NMAX_LARGE", "NMAX_LARGE_G", "LARGEST_G", "LARGEST_TARGET", "step_constant",
+           "Cell", "plan", "refine", "largest_plan", "class_plan", "within_budget", "cell_key", "cell_cost", "run_cell", "load_cell", "cached", "cached_alternative"]
 
 FULL_G = (0.001, 0.003, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
 QUICK_G = (0.05, 1.0)
@@ -39,6 +39,12 @@ LARGEST_G = (0.01, 0.02, 0.05)
 LARGEST_TARGET = 0.03
 #: the error from R0 = 10 realizations is itself uncertain by ~1/√(2·9) ≈ 24 %: realizations sized with this margin
 LARGEST_SAFETY = 1.25
+#: the fit windows (units of 1/Γ_stat; MAIN_WINDOW the map's ratio), the departure times k/Γ_stat and
+#: the coverage goals of the map: total error of |n|² = 1 (LARGEST_G) and of every class |n|² >= 2
+WINDOWS = (1.0, 2.0, 3.0)
+DEPARTURE_K = (1, 2, 3)
+MAIN_WINDOW = 2.0
+TARGET_N1, TARGET_OTHER = LARGEST_TARGET, 0.02
 #: bump when the meaning of a cached cell changes
 VERSION = 1
 
@@ -185,6 +191,59 @@ def largest_plan(map_csv, target=LARGEST_TARGET, *, seed=2024, gs=LARGEST_G, nma
                 raise ValueError(f"{map_csv}, g = {g:g}, n_max = {n}: {e}") from None
             cells.append(Cell(**dict(asdict(base), realizations=R, levels=L)))
     return sorted(cells, key=cell_cost)
+
+
+def class_plan(map_csv, cells, target=0.02, *, safety=LARGEST_SAFETY) -> list:
+    """The map's `cells` with R realizations and L levels sized by `refine` so that every class
+    |n|² >= 2 of the map `map_csv` (a dynamics_map.csv made from these cells) reaches a total
+    error `target`: per cell the cheapest (R, L) of its most demanding class, from that class's
+    error parts (ratio_stat, ratio_extrap) at the CSV's realizations and levels. A cell whose
+    classes all meet the target, or that the CSV lacks, is kept as planned (so a page made from its
+    own CSV regenerates from its cache). ValueError when the CSV cannot be read or a class's
+    extrapolation error stays above the target with two more levels."""
+    import csv
+
+    if not (0 < target < 1):
+        raise ValueError(f"target must be a fraction in (0, 1), got {target}")
+    try:
+        with open(map_csv, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        by = {}
+        for r in rows:
+            if int(r["n2"]) >= 2 and r["ratio"] not in ("", "nan"):
+                by.setdefault((float(r["g"]), int(r["nmax"])), []).append(r)
+    except (OSError, KeyError, ValueError) as e:
+        raise ValueError(f"cannot read the class rows of {map_csv}: {e}") from None
+    out = []
+    for c in cells:
+        bad = [r for r in by.get((c.g, c.nmax), []) if not float(r["ratio_err"]) <= target]
+        if not bad:
+            out.append(c)
+            continue
+        R0, L0 = int(bad[0]["realizations"]), int(bad[0]["levels"])
+        plans = []
+        for r in bad:
+            try:
+                plans.append(refine(R0, L0, float(r["ratio_err"]), target, float(r["ratio_stat"]),
+                                    float(r["ratio_extrap"]), safety=safety))
+            except (KeyError, ValueError) as e:
+                raise ValueError(f"{map_csv}, g = {c.g:g}, n_max = {c.nmax}, |n|^2 = {r['n2']}: {e}") from None
+        R, L = max(plans, key=lambda p: p[0] * (2 ** p[1] - 1))
+        out.append(Cell(**dict(asdict(c), realizations=max(R, c.realizations), levels=max(L, c.levels))))
+    return out
+
+
+def within_budget(cells, cache_dir, budget_s) -> set:
+    """The cells to run under a budget of core-seconds: the uncached ones, cheapest first, while their
+    projected costs (`cell_cost`) fit; every uncached cell when budget_s is None."""
+    todo = sorted((c for c in cells if not cached(cache_dir, c)), key=cell_cost)
+    run, spent = set(), 0.0
+    for c in todo:
+        if budget_s is not None and spent + cell_cost(c) > budget_s:
+            break
+        spent += cell_cost(c)
+        run.add(c)
+    return run
 
 
 def cell_key(cell: Cell) -> str:

@@ -85,21 +85,28 @@ def test_linear_model_one_exponential_within_errors_and_extrapolated_statics():
     assert abs(coarse / lam[j] - 1) > abs(est["gamma_run"]["value"][j] / lam[j] - 1)
 
 
+def _linear_cell(realizations, seed, T, gamma_err_rel):
+    """(cell, cached arrays as `dynamics_plan.run_cell` saves them, exact rates) of the linear Euler
+    model at g = 1, n_max = 2, dt = 1/64 with the control variate of every class; Γ_stat exact."""
+    g, n, dt = 1.0, 2, 1.0 / 64
+    m = simulate_levels(g, n, levels=2, dt=dt, integrator="euler", linear=True, realizations=realizations,
+                        seed=seed, time=T, control_class="all")
+    lam = g * m.labels.astype(float) ** 2
+    data = dict(Z=m.rows["levels"], Z_normalise=m.rows["normalise"], Zc=m.rows["control"],
+                control_lags=m.rows["control_lags"], control_classes=np.array(m.control_classes()),
+                lags=m.lags, labels=m.labels, hmc_gamma=lam, hmc_gamma_err=gamma_err_rel * lam)
+    return DP.Cell(g, n, 2, dt, T, 0.75 * T, realizations, 10, seed, control_all=True), data, lam
+
+
 def test_control_variate_of_every_class_in_a_cell_is_unbiased_against_the_plain_estimate():
     # linear Euler model: the companions (exact AR(1) at the continuous rate) differ from the field's
     # Euler AR(1) by O(dt), so the controlled estimate has a small, nonzero variance; each class's
     # controlled ratio agrees with the plain one, with the exact 1 after dt -> 0, and is more precise
-    g, n, dt = 1.0, 2, 1.0 / 64
-    m = simulate_levels(g, n, levels=2, dt=dt, integrator="euler", linear=True, realizations=16, seed=5,
-                        time=16.0, control_class="all")
-    lam = g * m.labels.astype(float) ** 2
-    cell = DP.Cell(g, n, 2, dt, 16.0, 12.0, 16, 10, 5, control_all=True)
-    data = dict(Z=m.rows["levels"], Z_normalise=m.rows["normalise"], Zc=m.rows["control"],
-                control_lags=m.rows["control_lags"], control_classes=np.array(list(m.results[-1].control)),
-                lags=m.lags, labels=m.labels, hmc_gamma=lam, hmc_gamma_err=1e-9 * lam)
+    cell, data, lam = _linear_cell(16, 5, 16.0, 1e-9)
+    dt = cell.dt
     ctl = D.analyse_cell(cell, data)
-    only1 = dict(data, Zc=m.rows["control"][..., :1], control_classes=np.array([1]),
-                 control_lags=m.rows["control_lags"][:, 0][np.isfinite(m.rows["control_lags"][:, 0])])
+    only1 = dict(data, Zc=data["Zc"][..., :1], control_classes=np.array([1]),
+                 control_lags=data["control_lags"][:, 0][np.isfinite(data["control_lags"][:, 0])])
     only1["Zc"] = only1["Zc"][:, :, :only1["control_lags"].size + 1]
     plain = D.analyse_cell(cell, only1)
     assert [r["controlled"] for r in ctl] == [1] * len(lam) and [r["controlled"] for r in plain[1:]] == [0] * (len(lam) - 1)
@@ -351,14 +358,8 @@ def test_coverage_states_what_meeting_the_class_goal_would_take():
 
 def test_variance_left_by_the_control_variate_is_the_squared_error_ratio():
     # the columns ctl_var_* are (controlled stat / plain stat)^2 from the same realizations
-    g, n, dt = 1.0, 2, 1.0 / 64
-    m = simulate_levels(g, n, levels=2, dt=dt, integrator="euler", linear=True, realizations=12, seed=7,
-                        time=12.0, control_class="all")
-    lam = g * m.labels.astype(float) ** 2
-    cell = DP.Cell(g, n, 2, dt, 12.0, 9.0, 12, 10, 7, control_all=True)
-    data = dict(Z=m.rows["levels"], Z_normalise=m.rows["normalise"], Zc=m.rows["control"],
-                control_lags=m.rows["control_lags"], control_classes=np.array(list(m.results[-1].control)),
-                lags=m.lags, labels=m.labels, hmc_gamma=lam, hmc_gamma_err=0 * lam)
+    cell, data, lam = _linear_cell(12, 7, 12.0, 0.0)
+    dt = cell.dt
     rows = D.analyse_cell(cell, data)
     plain = D.class_estimates(data["Z"], data["lags"], lam, normalise=True)
     for j, (r, z, t) in enumerate(zip(rows, *zip(*[(z, t) for _, z, t in D.control_classes(data["Zc"], data["control_lags"])]))):
@@ -369,3 +370,61 @@ def test_variance_left_by_the_control_variate_is_the_squared_error_ratio():
         assert r["ctl_var_ratio"] == pytest.approx(want, rel=1e-12, nan_ok=True)
     resolved = [r for r, l in zip(rows, lam) if l * dt < 0.3 and np.isfinite(r["ctl_var_ratio"])]
     assert resolved and all(r["ctl_var_ratio"] < 1 for r in resolved)   # the companions track the field
+
+
+def _class_csv(path, cells, errs):
+    """A dynamics_map.csv with classes |n|^2 = 2, 4, ... per cell: errs[(g, n_max)] = [(total, stat, extrap)]."""
+    rows = []
+    for c in cells:
+        for i, (tot, st, ex) in enumerate(errs[(c.g, c.nmax)]):
+            r = {k: 1.0 for k in D.HEAD + D.TAIL}
+            r.update(g=c.g, nmax=c.nmax, n2=2 + 2 * i, ratio=0.9, ratio_err=tot, ratio_stat=st, ratio_extrap=ex,
+                     realizations=c.realizations, levels=c.levels)
+            rows.append(r)
+    D.write_csv(path, rows)
+    return path
+
+
+def test_class_plan_sizes_the_cells_from_their_worst_class_and_keeps_those_that_meet(tmp_path):
+    cells = DP.plan((0.05, 1.0), [4])
+    errs = {(0.05, 4): [(0.03, 0.03, 0.0), (0.05, 0.045, 0.0218), (0.01, 0.01, 0.0)], (1.0, 4): [(0.015, 0.015, 0.0)]}
+    csv_path = _class_csv(tmp_path / "m.csv", cells, errs)
+    out = DP.class_plan(csv_path, cells, 0.02)
+    assert out[1] == cells[1] and DP.cell_key(out[1]) == DP.cell_key(cells[1])   # met: the same cell, the same key
+    R, L = DP.refine(cells[0].realizations, cells[0].levels, 0.05, 0.02, 0.045, 0.0218)
+    assert (out[0].realizations, out[0].levels) == (R, L) and R > cells[0].realizations
+    assert out[0].control_all == cells[0].control_all and out[0].seed == cells[0].seed
+    assert DP.class_plan(csv_path, DP.plan((0.1,), [4]), 0.02) == DP.plan((0.1,), [4])   # not in the CSV: as planned
+    with pytest.raises(ValueError, match="cannot read"):
+        DP.class_plan(tmp_path / "none.csv", cells)
+
+
+def test_budget_runs_the_cheapest_uncached_cells(tmp_path, monkeypatch, capsys):
+    cells = DP.plan((0.05, 1.0, 5.0), [4], tiny=True)
+    costs = sorted(cells, key=DP.cell_cost)
+    assert DP.within_budget(cells, str(tmp_path), None) == set(cells)
+    assert DP.within_budget(cells, str(tmp_path), DP.cell_cost(costs[0]) + 1e-9) == {costs[0]}
+    assert DP.within_budget(cells, str(tmp_path), 0.5 * DP.cell_cost(costs[0])) == set()
+    ran = []
+    real = DP.run_cell
+    monkeypatch.setattr(DP, "run_cell", lambda c, cache, executor=None, progress=False: (
+        ran.append(c), real(c, cache, executor=executor, progress=progress))[1])
+    budget_h = (DP.cell_cost(costs[0]) + 1e-6) / 3600
+    out = tmp_path / "o"
+    assert main(["--dynamics", "--tiny", "--g", "0.05,1,5", "--nmax", "4", "--out", str(out), "--no-progress",
+                 "--budget", f"{budget_h:.10g}"]) == 0
+    assert ran == [costs[0]]
+    md = (out / "dynamics.md").read_text()
+    assert md.count("| missing (projected") == 2
+    assert "runs 1 of the uncached cells" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--refine", "m.csv"], "--refine goes with --dynamics"),
+    (["--dynamics", "--budget", "0"], "--budget must be a positive number of core-hours"),
+    (["--dynamics", "--refine", "none.csv"], "cannot read the class rows"),
+])
+def test_refine_and_budget_bad_input(argv, words, tmp_path, capsys):
+    assert main(["--out", str(tmp_path), "--dry-run", "--no-progress"] + argv) == 2
+    err = capsys.readouterr().err
+    assert words in err and err.count("\n") == 1, err

@@ -95,7 +95,8 @@ def test_small_campaign_end_to_end(tmp_path, monkeypatch, capsys):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--fss"], "--fss and --budget go with --scaling"),
+    (["--fss"], "--fss goes with --scaling"),
+    (["--budget", "1"], "--budget goes with --scaling --fss or --dynamics"),
     (["--scaling", "--fss", "--budget", "-1"], "--budget must be a positive number of core-hours"),
     (["--scaling", "--fss", "--nmax", "2"], "--fss needs --nmax >= 4"),
 ])
