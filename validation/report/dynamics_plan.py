@@ -198,8 +198,9 @@ def class_plan(map_csv, cells, target=0.02, *, safety=LARGEST_SAFETY) -> list:
     |n|² >= 2 of the map `map_csv` (a dynamics_map.csv made from these cells) reaches a total
     error `target`: per cell the cheapest (R, L) of its most demanding class, from that class's
     error parts (ratio_stat, ratio_extrap) at the CSV's realizations and levels. A cell whose
-    classes all meet the target, or that the CSV lacks, is kept as planned (so a page made from its
-    own CSV regenerates from its cache). ValueError when the CSV cannot be read or a class's
+    classes all meet the target keeps the CSV's realizations and levels (so a page made from its
+    own CSV regenerates from its cache); one the CSV lacks is kept as planned. ValueError when the
+    CSV cannot be read or a class's
     extrapolation error stays above the target with two more levels."""
     import csv
 
@@ -216,11 +217,16 @@ def class_plan(map_csv, cells, target=0.02, *, safety=LARGEST_SAFETY) -> list:
         raise ValueError(f"cannot read the class rows of {map_csv}: {e}") from None
     out = []
     for c in cells:
-        bad = [r for r in by.get((c.g, c.nmax), []) if not float(r["ratio_err"]) <= target]
-        if not bad:
+        mine = by.get((c.g, c.nmax), [])
+        if not mine:
             out.append(c)
             continue
-        R0, L0 = int(bad[0]["realizations"]), int(bad[0]["levels"])
+        # the cell that made these rows: the plan's with the CSV's realizations and levels
+        R0, L0 = int(mine[0]["realizations"]), int(mine[0]["levels"])
+        bad = [r for r in mine if not float(r["ratio_err"]) <= target]
+        if not bad:
+            out.append(Cell(**dict(asdict(c), realizations=R0, levels=L0)))
+            continue
         plans = []
         for r in bad:
             try:

@@ -395,6 +395,10 @@ def test_class_plan_sizes_the_cells_from_their_worst_class_and_keeps_those_that_
     assert (out[0].realizations, out[0].levels) == (R, L) and R > cells[0].realizations
     assert out[0].control_all == cells[0].control_all and out[0].seed == cells[0].seed
     assert DP.class_plan(csv_path, DP.plan((0.1,), [4]), 0.02) == DP.plan((0.1,), [4])   # not in the CSV: as planned
+    # a refined cell that met the goal is the CSV's cell (its R, L), not the plan's: the page regenerates
+    refined = [DP.Cell(**dict(cells[1].__dict__, realizations=32, levels=4))]
+    again = DP.class_plan(_class_csv(tmp_path / "r.csv", refined, {(1.0, 4): [(0.015, 0.015, 0.0)]}), cells[1:], 0.02)
+    assert again == refined
     with pytest.raises(ValueError, match="cannot read"):
         DP.class_plan(tmp_path / "none.csv", cells)
 
