@@ -28,6 +28,7 @@ the command line (:func:`main`).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -178,8 +179,11 @@ def run(args, argv=()) -> int:
         return 0
     if getattr(args, "fss", False) and not args.scaling:
         return _fail("--fss goes with --scaling")
-    if getattr(args, "budget", None) is not None and not (args.dynamics or getattr(args, "fss", False)):
+    budget = getattr(args, "budget", None)
+    if budget is not None and not (args.dynamics or getattr(args, "fss", False)):
         return _fail("--budget goes with --scaling --fss or --dynamics")
+    if budget is not None and not (budget > 0 and math.isfinite(budget)):
+        return _fail(f"--budget must be a positive number of core-hours, got {budget:g}")
     if getattr(args, "refine", None) and not args.dynamics:
         return _fail("--refine goes with --dynamics")
     if args.scaling and getattr(args, "fss", False):

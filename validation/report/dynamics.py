@@ -58,6 +58,8 @@ __all__ = ["WINDOWS", "DEPARTURE_K", "class_estimates", "pipeline_quantities", "
            "page", "build", "run"]
 
 PROG = "validation.report"
+
+
 def _interp_log(lags, C, t):
     """ln C at times t (K,) interpolated linearly between lags; C (..., nl, K); nan beyond the lags
     or where C <= 0."""
@@ -335,9 +337,7 @@ def run(args, argv=()) -> int:
             cells = DP.class_plan(refine_csv, cells, TARGET_OTHER)
         except ValueError as e:
             return _fail(e)
-    budget = getattr(args, "budget", None)
-    if budget is not None and not (budget > 0 and math.isfinite(budget)):
-        return _fail(f"--budget must be a positive number of core-hours, got {budget:g}")
+    budget = getattr(args, "budget", None)   # checked by validation.report.run
     if args.dry_run:
         tot = 0.0
         for c in cells:

@@ -98,15 +98,11 @@ def coverage(rows, g, nmax, refined=None, cell=None):
 
 def _cost_to_meet(cell, bad) -> str:
     """What would bring the classes `bad` to TARGET_OTHER: the cheapest (R, L) of the most demanding
-    class (`dynamics_plan.refine` from each class's error parts) and its projected core-s."""
-    plans = []
-    for r in bad:
-        try:
-            plans.append(DP.refine(cell.realizations, cell.levels, r["ratio_err"], TARGET_OTHER,
-                                   r.get("ratio_stat"), r.get("ratio_extrap")))
-        except ValueError:
-            return f"extrapolation error of |n|² = {r['n2']} beyond {TARGET_OTHER} even with more levels"
-    R, L = max(plans, key=lambda p: p[0] * (2 ** p[1] - 1))
+    class (`dynamics_plan.worst_class_plan`) and its projected core-s."""
+    try:
+        R, L = DP.worst_class_plan(cell.realizations, cell.levels, bad, TARGET_OTHER)
+    except ValueError as e:
+        return f"extrapolation error of |n|² = {e.args[0]} beyond {TARGET_OTHER} even with more levels"
     c = DP.Cell(**dict(cell.__dict__, realizations=R, levels=L))
     return f"to meet: R = {R}, L = {L}, {DP.cell_cost(c):.0f} core-s"
 

@@ -22,10 +22,10 @@ from ..api import EQUILIBRIUM_BURN_IN, build_spec, control_rate_default
 from ..engine.runner import load_arrays, read_checked, save_arrays, write_checked
 from ..multilevel import simulate_levels
 from . import cache as RR
-from .plan import MS_PER_UNIT, gamma_1
+from .plan import MS_PER_UNIT, budget_prefix, gamma_1
 
 __all__ = ["WINDOWS", "DEPARTURE_K", "MAIN_WINDOW", "TARGET_N1", "TARGET_OTHER", "control_every_class", "FULL_G", "QUICK_G", "NMAX", "NMAX_LARGE", "NMAX_LARGE_G", "LARGEST_G", "LARGEST_TARGET", "step_constant",
-           "Cell", "plan", "refine", "largest_plan", "class_plan", "within_budget", "cell_key", "cell_cost", "run_cell", "load_cell", "cached", "cached_alternative"]
+           "Cell", "plan", "refine", "largest_plan", "worst_class_plan", "class_plan", "within_budget", "cell_key", "cell_cost", "run_cell", "load_cell", "cached", "cached_alternative"]
 
 FULL_G = (0.001, 0.003, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0)
 QUICK_G = (0.05, 1.0)
@@ -193,6 +193,23 @@ def largest_plan(map_csv, target=LARGEST_TARGET, *, seed=2024, gs=LARGEST_G, nma
     return sorted(cells, key=cell_cost)
 
 
+def worst_class_plan(r0, levels0, rows, target, safety=LARGEST_SAFETY):
+    """The cheapest (R, L) that brings every class row of `rows` (ratio_err, ratio_stat,
+    ratio_extrap; measured at r0 realizations and levels0 levels) to `target`: `refine` per class,
+    the most demanding kept. ValueError(n2, reason) naming the first class no plan reaches."""
+    def num(r, k):
+        return None if r.get(k) in (None, "") else float(r[k])
+
+    plans = []
+    for r in rows:
+        try:
+            plans.append(refine(r0, levels0, float(r["ratio_err"]), target, num(r, "ratio_stat"),
+                                num(r, "ratio_extrap"), safety=safety))
+        except ValueError as e:
+            raise ValueError(int(r["n2"]), str(e)) from None
+    return max(plans, key=lambda p: p[0] * (2 ** p[1] - 1))
+
+
 def class_plan(map_csv, cells, target=0.02, *, safety=LARGEST_SAFETY) -> list:
     """The map's `cells` with R realizations and L levels sized by `refine` so that every class
     |n|² >= 2 of the map `map_csv` (a dynamics_map.csv made from these cells) reaches a total
@@ -227,14 +244,11 @@ def class_plan(map_csv, cells, target=0.02, *, safety=LARGEST_SAFETY) -> list:
         if not bad:
             out.append(Cell(**dict(asdict(c), realizations=R0, levels=L0)))
             continue
-        plans = []
-        for r in bad:
-            try:
-                plans.append(refine(R0, L0, float(r["ratio_err"]), target, float(r["ratio_stat"]),
-                                    float(r["ratio_extrap"]), safety=safety))
-            except (KeyError, ValueError) as e:
-                raise ValueError(f"{map_csv}, g = {c.g:g}, n_max = {c.nmax}, |n|^2 = {r['n2']}: {e}") from None
-        R, L = max(plans, key=lambda p: p[0] * (2 ** p[1] - 1))
+        try:
+            R, L = worst_class_plan(R0, L0, bad, target, safety)
+        except ValueError as e:
+            n2, msg = e.args
+            raise ValueError(f"{map_csv}, g = {c.g:g}, n_max = {c.nmax}, |n|^2 = {n2}: {msg}") from None
         out.append(Cell(**dict(asdict(c), realizations=max(R, c.realizations), levels=max(L, c.levels))))
     return out
 
@@ -243,13 +257,7 @@ def within_budget(cells, cache_dir, budget_s) -> set:
     """The cells to run under a budget of core-seconds: the uncached ones, cheapest first, while their
     projected costs (`cell_cost`) fit; every uncached cell when budget_s is None."""
     todo = sorted((c for c in cells if not cached(cache_dir, c)), key=cell_cost)
-    run, spent = set(), 0.0
-    for c in todo:
-        if budget_s is not None and spent + cell_cost(c) > budget_s:
-            break
-        spent += cell_cost(c)
-        run.add(c)
-    return run
+    return set(budget_prefix(todo, [cell_cost(c) for c in todo], budget_s))
 
 
 def cell_key(cell: Cell) -> str:

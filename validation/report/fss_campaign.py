@@ -38,10 +38,10 @@ from ..checks import sample_memory
 from ..engine.runner import make_executor
 from . import cache as RR
 from . import fss
-from .plan import REPORT_SEED
+from .plan import REPORT_SEED, budget_prefix
 
 __all__ = ["FSS_G", "FSS_NMAX", "FSS_CHAINS", "FSS_TRAJECTORIES", "ETA_STAT", "run_parameters", "campaign_plan",
-           "trajectory_seconds", "projected_seconds", "within_budget", "build_campaign", "run"]
+           "trajectory_seconds", "projected_seconds", "run_costs", "within_budget", "build_campaign", "run"]
 
 FSS_G = (1e-4, 3e-4, 1e-3, 3e-3)
 FSS_NMAX = (32, 64, 128, 256)
@@ -109,16 +109,14 @@ def projected_seconds(run, per_trajectory: dict) -> float:
     return per * p["chains"] * (p["trajectories"] + p["burn_in"])
 
 
+def run_costs(runs, cache_dir, per_trajectory) -> list:
+    """Projected core-seconds of each run (`projected_seconds`; a finished run costs nothing)."""
+    return [0.0 if RR.cached_entry(cache_dir, RR.run_key(r)) else projected_seconds(r, per_trajectory) for r in runs]
+
+
 def within_budget(runs, cache_dir, per_trajectory, budget_s) -> list:
     """The plan's prefix whose projected cost (finished runs cost nothing) fits budget_s (None: all)."""
-    out, spent = [], 0.0
-    for r in runs:
-        cost = 0.0 if RR.cached_entry(cache_dir, RR.run_key(r)) else projected_seconds(r, per_trajectory)
-        if budget_s is not None and spent + cost > budget_s:
-            break
-        spent += cost
-        out.append(r)
-    return out
+    return budget_prefix(runs, run_costs(runs, cache_dir, per_trajectory), budget_s)
 
 
 def build_campaign(outdir, runs, plan=None, *, workers=1, progress=True):
@@ -152,15 +150,13 @@ def run(args) -> int:
     gs = tuple(args.g) if args.g else FSS_G
     nmaxs = (args.nmax,) if args.nmax else FSS_NMAX
     budget = getattr(args, "budget", None)
-    if budget is not None and not (budget > 0 and math.isfinite(budget)):
-        return _fail(f"--budget must be a positive number of core-hours, got {budget:g}")
     if min(nmaxs) < 4:
         return _fail(f"--fss needs --nmax >= 4, got {min(nmaxs)}")
     runs = campaign_plan(gs, nmaxs, seed=args.seed)
     cache = os.path.join(args.out, "cache")
     per = trajectory_seconds(args.out)
     try:
-        costs = [0.0 if RR.cached_entry(cache, RR.run_key(r)) else projected_seconds(r, per) for r in runs]
+        costs = run_costs(runs, cache, per)
     except ValueError as e:
         return _fail(f"{e}: run the scaling study in {args.out} first")
     if args.dry_run:
@@ -175,7 +171,7 @@ def run(args) -> int:
               f"({total / 3600 / max(args.workers, 1):.1f} h on {args.workers} workers); per-trajectory costs "
               f"measured at n_max = {', '.join(map(str, per))} in {args.out}")
         return 0
-    todo = within_budget(runs, cache, per, None if budget is None else budget * 3600.0)
+    todo = budget_prefix(runs, costs, None if budget is None else budget * 3600.0)
     if len(todo) < len(runs):
         sys.stderr.write(f"validation.report: --budget {budget:g} core-hours runs {len(todo)} of {len(runs)} runs; "
                          "the others stay planned\n")

@@ -14,7 +14,7 @@ from ..engine.lattice import gamma_sce
 
 __all__ = ["REPORT_SEED", "QUICK_G", "QUICK_NMAX", "FULL_G", "FULL_NMAX", "FIT_WINDOW", "MS_PER_UNIT", "EQUILIBRIUM_G",
            "EQUILIBRIUM_REALIZATIONS", "EQUILIBRIUM_DURATION", "EQUILIBRIUM_BATCH", "EQUILIBRIUM_BURN_IN", "PLAIN_GRID_G", "PLAIN_GRID_DT_DIVISOR", "plan",
-           "gamma_1", "equilibrium_dynamics", "plain_grid_run", "equilibrium_cost", "projected_cost"]
+           "gamma_1", "equilibrium_dynamics", "plain_grid_run", "equilibrium_cost", "projected_cost", "budget_prefix"]
 
 #: the fixed base seed of the committed report and scaling study (their runs.csv state it per run);
 #: the user-facing simulators default to seed 0 instead
@@ -150,3 +150,14 @@ def projected_cost(runs):
         area = ((m * r.nmax + 1) / 81.0) ** 2
         tot += RR.work_units(r) * MS_PER_UNIT[r.kind] * 1e-3 * max(area, 0.3)
     return tot
+
+
+def budget_prefix(items, costs, budget_s) -> list:
+    """The leading items (in the given order) whose summed costs fit budget_s (None: all of them)."""
+    out, spent = [], 0.0
+    for item, cost in zip(items, costs):
+        if budget_s is not None and spent + cost > budget_s:
+            break
+        spent += cost
+        out.append(item)
+    return out
